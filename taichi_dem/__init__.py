@@ -1,0 +1,23 @@
+"""taichi-dem: discrete-element simulation of particle impacts on powdery beds (Taichi, CPU).
+
+Python API (the command line is a thin layer over it):
+    load_scene(path, overrides=())   -> Scene (validated, frozen; no Taichi needed)
+    Simulation(scene, threads=None)  -> builds fields and kernels
+    Simulation.run(out_dir=None)     -> summary dict (also written as summary.json)
+    run_scene(scene, out_dir=None)   -> summary dict
+"""
+
+from .errors import GuardTrip, SceneError
+from .scene import Scene, load_scene, scene_from_dict
+
+
+def __getattr__(name):
+    # The simulator imports Taichi; keep `import taichi_dem` light for scene validation.
+    if name in ("Simulation", "run_scene"):
+        from . import simulation
+
+        return getattr(simulation, name)
+    raise AttributeError(name)
+
+
+__all__ = ["GuardTrip", "SceneError", "Scene", "load_scene", "scene_from_dict", "Simulation", "run_scene"]

@@ -1,0 +1,132 @@
+"""Verlet neighbour lists built from a uniform cell grid.
+
+Each particle keeps its own row of partners j with |x_i - x_j| < r_i + r_j + skin (both sides
+of a pair list each other, so forces are gathered per particle without atomics). The lists are
+rebuilt when some particle has moved more than skin/2 since the last build, so no contact can
+appear between two builds. Cells are at least 2 r_max + skin wide; a particle outside the grid is
+clamped into the border cell, which keeps neighbouring particles in neighbouring cells.
+
+Order is deterministic: particles are binned by a serial counting sort in id order and cells are
+visited in a fixed order, so a row lists its partners in the same order on any thread count.
+Rows have a fixed capacity; an overflow stops the run and reports the capacity needed.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+MAX_CELLS_PER_PARTICLE = 8   # coarsen the grid rather than allocate many empty cells
+
+
+def grid_geometry(position, radius, skin, walls=()):
+    """Cell size, origin and dimensions covering the particles (and a margin) on the host."""
+    cell_size = 2.0 * float(np.max(radius)) + skin
+    lo = position.min(axis=0) - cell_size
+    hi = position.max(axis=0) + cell_size
+    dims = np.maximum(np.ceil((hi - lo) / cell_size).astype(int), 1)
+    limit = MAX_CELLS_PER_PARTICLE * len(radius) + 64
+    while int(np.prod(dims)) > limit:
+        cell_size *= 1.25
+        dims = np.maximum(np.ceil((hi - lo) / cell_size).astype(int), 1)
+    return cell_size, tuple(float(v) for v in lo), tuple(int(d) for d in dims)
+
+
+def capacity_bound(radius, skin):
+    """Partners a row can need: spheres of the smallest size packed (at most 74 %) in the shell
+    within reach of the largest one. Generous for monodisperse beds, exact in scaling for 10:1."""
+    r_min, r_max = float(np.min(radius)), float(np.max(radius))
+    reach = r_max + 2.0 * r_min + skin
+    bound = 0.74 * (reach ** 3 - r_max ** 3) / r_min ** 3
+    return int(min(len(radius) - 1, max(8, math.ceil(bound)))) if len(radius) > 1 else 1
+
+
+@ti.data_oriented
+class NeighbourList:
+    def __init__(self, n, capacity, skin, cell_size, origin, dims, real):
+        self.n = n
+        self.capacity = capacity
+        self.skin = skin
+        self.cell_size = cell_size
+        self.origin = origin
+        self.dims = dims
+        self.n_cells = dims[0] * dims[1] * dims[2]
+        self.particle_cell = ti.field(ti.i32, n)
+        self.cell_count = ti.field(ti.i32, self.n_cells)
+        self.cell_start = ti.field(ti.i32, self.n_cells + 1)
+        self.cell_particles = ti.field(ti.i32, n)
+        self.partner = ti.field(ti.i32, (n, capacity))
+        self.partner_count = ti.field(ti.i32, n)
+        self.position_at_build = ti.Vector.field(3, real, n)
+        self.needs_rebuild = ti.field(ti.i32, ())
+        self.needed_capacity = ti.field(ti.i32, ())    # largest row length asked for at any build
+        self.builds = ti.field(ti.i32, ())
+
+    @ti.func
+    def cell_coords(self, position):
+        c = ti.Vector([0, 0, 0])
+        for d in ti.static(range(3)):
+            k = ti.cast(ti.floor((position[d] - self.origin[d]) / self.cell_size), ti.i32)
+            c[d] = ti.min(ti.max(k, 0), self.dims[d] - 1)
+        return c
+
+    @ti.func
+    def cell_index(self, c):
+        return (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+
+    @ti.func
+    def mark_if_moved(self, i, position):
+        if (position - self.position_at_build[i]).norm() > 0.5 * self.skin:
+            self.needs_rebuild[None] = 1
+
+    @ti.func
+    def build(self, position, radius):
+        for i in range(self.n):
+            self.particle_cell[i] = self.cell_index(self.cell_coords(position[i]))
+        # counting sort by cell, serial so that each cell lists its particles in id order
+        for _ in range(1):
+            for c in range(self.n_cells):
+                self.cell_count[c] = 0
+            for i in range(self.n):
+                self.cell_count[self.particle_cell[i]] += 1
+            self.cell_start[0] = 0
+            for c in range(self.n_cells):
+                self.cell_start[c + 1] = self.cell_start[c] + self.cell_count[c]
+                self.cell_count[c] = 0
+            for i in range(self.n):
+                c = self.particle_cell[i]
+                self.cell_particles[self.cell_start[c] + self.cell_count[c]] = i
+                self.cell_count[c] += 1
+        for i in range(self.n):
+            x_i = position[i]
+            r_i = radius[i]
+            home = self.cell_coords(x_i)
+            count = 0
+            for dx, dy, dz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):
+                c = home + ti.Vector([dx, dy, dz])
+                inside = 0 <= c[0] < self.dims[0] and 0 <= c[1] < self.dims[1] and 0 <= c[2] < self.dims[2]
+                if inside:
+                    cell = self.cell_index(c)
+                    for s in range(self.cell_start[cell], self.cell_start[cell + 1]):
+                        j = self.cell_particles[s]
+                        if j != i and (position[j] - x_i).norm() < r_i + radius[j] + self.skin:
+                            if count < self.capacity:
+                                self.partner[i, count] = j
+                            count += 1
+            self.partner_count[i] = ti.min(count, self.capacity)
+            ti.atomic_max(self.needed_capacity[None], count)
+            self.position_at_build[i] = x_i
+        self.needs_rebuild[None] = 0
+        self.builds[None] += 1
+
+    def brute_force_pairs(self, position, radius):
+        """All pairs within reach, O(N^2) on the host: the reference for tests."""
+        d = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=-1)
+        reach = radius[:, None] + radius[None, :] + self.skin
+        i, j = np.nonzero((d < reach) & ~np.eye(len(radius), dtype=bool))
+        return set(zip(i.tolist(), j.tolist()))
+
+    def pairs(self):
+        partner = self.partner.to_numpy()
+        count = self.partner_count.to_numpy()
+        return {(i, int(partner[i, k])) for i in range(self.n) for k in range(count[i])}

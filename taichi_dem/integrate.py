@@ -1,0 +1,70 @@
+"""Time integrators. Each is one force evaluation per step.
+
+- `explicit_euler` (paper eq. 1-2): x_{n+1} = x_n + v_n dt, v_{n+1} = v_n + a_n dt. Position
+  uses the OLD velocity; it gains energy at every step (restitution error ~ +5.6/N for N steps
+  per contact, PHYSICS.md sec. 1.1).
+- `symplectic_euler`: v_{n+1} = v_n + a_n dt, x_{n+1} = x_n + v_{n+1} dt.
+- `velocity_verlet`: v_{n+1/2} = v_n + a_n dt/2, x_{n+1} = x_n + v_{n+1/2} dt,
+  v_{n+1} = v_{n+1/2} + a_{n+1} dt/2; velocity-dependent forces (friction) see v_{n+1/2}.
+
+`before_force` runs before the force evaluation, `after_force` after it. Moves are checked here:
+a non-finite position or a move above `max_step_displacement` x radius trips the guard, and a
+move beyond half the skin marks the neighbour lists for a rebuild. `damping` (1/s) is a
+numerical drag used only while a bed settles before t = 0; during a run it is exactly 0.
+"""
+
+import taichi as ti
+
+TRIP_NONFINITE = 1
+TRIP_OVERLAP = 2
+TRIP_DISPLACEMENT = 3
+TRIP_CAPACITY = 4
+TRIP_NAMES = {TRIP_NONFINITE: "position", TRIP_OVERLAP: "overlap_ratio",
+              TRIP_DISPLACEMENT: "step_displacement", TRIP_CAPACITY: "neighbour_capacity"}
+
+
+@ti.data_oriented
+class Integrator:
+    def __init__(self, scheme, state, neighbours, guard, max_step_displacement):
+        self.scheme = scheme
+        self.state = state
+        self.neighbours = neighbours
+        self.guard = guard
+        self.max_step_displacement = max_step_displacement
+        self.evaluates_after_drift = scheme == "velocity_verlet"
+
+    @ti.func
+    def _drift(self, i, velocity, dt, step):
+        move = velocity * dt
+        x = self.state.position[i] + move
+        self.state.position[i] = x
+        if not (ti.abs(x).max() < 1e30):        # catches NaN and Inf
+            self.guard.trip(step, i, TRIP_NONFINITE)
+        elif move.norm() > self.max_step_displacement * self.state.radius[i]:
+            self.guard.trip(step, i, TRIP_DISPLACEMENT)
+        self.neighbours.mark_if_moved(i, x)
+
+    @ti.func
+    def before_force(self, dt, damping, step):
+        if ti.static(self.scheme == "velocity_verlet"):
+            for i in range(self.state.n):
+                inverse_mass = self.state.inverse_mass[i]
+                if inverse_mass > 0.0:
+                    v = self.state.velocity[i] + 0.5 * dt * inverse_mass * self.state.force[i]
+                    self.state.velocity[i] = v
+                    self._drift(i, v, dt, step)
+
+    @ti.func
+    def after_force(self, dt, damping, step):
+        for i in range(self.state.n):
+            inverse_mass = self.state.inverse_mass[i]
+            if inverse_mass > 0.0:
+                v_old = self.state.velocity[i]
+                if ti.static(self.scheme == "velocity_verlet"):
+                    v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
+                    self.state.velocity[i] = v - damping * dt * v
+                else:
+                    v = v_old + dt * inverse_mass * self.state.force[i]
+                    v -= damping * dt * v
+                    self.state.velocity[i] = v
+                    self._drift(i, v_old if ti.static(self.scheme == "explicit_euler") else v, dt, step)

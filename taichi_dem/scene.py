@@ -1,0 +1,516 @@
+"""Scene files: TOML parsed and validated into frozen dataclasses.
+
+Imports no Taichi, so every scene error is testable without a runtime. Every mistake raises
+`SceneError` with one line naming the key, quoting the value and giving the fix or the valid
+choices. Units are SI throughout (m, s, kg, Pa, J/m^2).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .effects import EFFECTS
+from .errors import SceneError
+from .materials import BUILTIN_MATERIALS, MATERIAL_KEYS
+
+INTEGRATORS = ("explicit_euler", "symplectic_euler", "velocity_verlet")
+PRECISIONS = ("f64", "f32")
+EXECUTIONS = ("auto", "serial", "parallel")
+BED_KINDS = ("cubic_lattice", "random", "file")
+DISTRIBUTIONS = ("lognormal", "monodisperse")
+
+
+@dataclass(frozen=True)
+class Material:
+    name: str
+    density: float | None = None
+    youngs_modulus: float | None = None
+    poisson_ratio: float | None = None
+    yield_stress: float | None = None
+    surface_energy: float | None = None
+    friction: float | None = None
+
+
+@dataclass(frozen=True)
+class ParticleSpec:
+    position: tuple
+    velocity: tuple
+    diameter: float
+    material: str
+    fixed: bool = False
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    point: tuple
+    normal: tuple        # unit vector pointing from the wall into the particles' side
+    material: str
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    dt: float | str = "auto"           # s, or "auto"
+    end_time: float = 1e-6             # s
+    integrator: str = "velocity_verlet"
+    precision: str = "f64"
+    effects: tuple = ("hertz",)
+    gravity: tuple = (0.0, 0.0, -9.81)  # m/s^2
+    allow_unstable: bool = False
+    skin: float | None = None           # m, Verlet-list skin; default 0.25 x smallest diameter
+    neighbour_capacity: int | None = None
+    execution: str = "auto"
+    stop_when_decided: bool = True
+
+
+@dataclass(frozen=True)
+class GuardSpec:
+    max_overlap_ratio: float = 0.5        # overlap / R* that stops the run
+    warn_overlap_ratio: float = 0.1       # overlap / R* above which the laws leave their range
+    max_step_displacement: float = 0.1    # largest move in one step, fraction of the radius
+    energy_rise: float = 0.05             # allowed rise of total energy where nothing adds energy
+    check_every: int = 1000               # steps between host-side checks
+
+
+@dataclass(frozen=True)
+class BedSpec:
+    kind: str
+    material: str
+    nx: int = 10
+    ny: int = 10
+    nz: int = 10
+    diameter: float | None = None
+    porosity: float = 0.48
+    n: int | None = None
+    footprint: tuple | None = None
+    mean: float = 55e-6
+    std: float = 6e-6
+    distribution: str = "lognormal"
+    seed: int = 0
+    periodic: bool = False
+    path: str | None = None
+    settle: bool | None = None          # None: settle when gravity or adhesion is on
+    floor: bool = True                  # a wall at z = 0 under the bed
+    side_walls: bool | None = None      # None: the bed's container walls for random beds
+
+
+@dataclass(frozen=True)
+class ImpactSpec:
+    speed: float
+    diameter: float
+    material: str
+    offset: tuple = (0.0, 0.0)
+    height: float = 1e-6
+    angle: float = 0.0
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    dir: str | None = None
+    track_every: int = 10
+    frames_every: int = 0
+    checkpoint_every: int = 0
+
+
+@dataclass(frozen=True)
+class Scene:
+    simulation: SimulationSpec
+    guards: GuardSpec
+    materials: dict
+    particles: tuple
+    walls: tuple
+    bed: BedSpec | None
+    impact: ImpactSpec | None
+    output: OutputSpec
+    source: str = "<scene>"
+    stem: str = "scene"
+    base_dir: str = "."
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def material(self, name: str) -> Material:
+        return self.materials[name]
+
+    @property
+    def has(self):
+        return frozenset(self.simulation.effects)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def _fmt(value) -> str:
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+class _Table:
+    """A TOML table being read: typed getters that name the full key in every error."""
+
+    def __init__(self, data, prefix: str):
+        if not isinstance(data, dict):
+            raise SceneError(f"{prefix} = {_fmt(data)} must be a table")
+        self.data = data
+        self.prefix = prefix
+
+    def key(self, name):
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def check_keys(self, allowed):
+        for name in self.data:
+            if name not in allowed:
+                raise SceneError(f"unknown key '{self.key(name)}'; valid: {', '.join(allowed)}")
+
+    def has(self, name):
+        return name in self.data
+
+    def number(self, name, default=None, *, positive=False, nonnegative=False, required=False):
+        if name not in self.data:
+            if required:
+                raise SceneError(f"missing key '{self.key(name)}' (a number)")
+            return default
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be a finite number")
+        if positive and value <= 0:
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be positive")
+        if nonnegative and value < 0:
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must not be negative")
+        return float(value)
+
+    def integer(self, name, default=None, *, minimum=None, required=False):
+        if name not in self.data:
+            if required:
+                raise SceneError(f"missing key '{self.key(name)}' (an integer)")
+            return default
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be an integer")
+        if minimum is not None and value < minimum:
+            raise SceneError(f"{self.key(name)} = {value} must be at least {minimum}")
+        return value
+
+    def boolean(self, name, default=None):
+        if name not in self.data:
+            return default
+        value = self.data[name]
+        if not isinstance(value, bool):
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be true or false")
+        return value
+
+    def string(self, name, default=None, *, choices=None, required=False):
+        if name not in self.data:
+            if required:
+                raise SceneError(f"missing key '{self.key(name)}' (a string)")
+            return default
+        value = self.data[name]
+        if not isinstance(value, str):
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be a string")
+        if choices is not None and value not in choices:
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} is not valid; valid: {', '.join(choices)}")
+        return value
+
+    def vector(self, name, length, default=None, *, required=False):
+        if name not in self.data:
+            if required:
+                raise SceneError(f"missing key '{self.key(name)}' (a list of {length} numbers)")
+            return default
+        value = self.data[name]
+        ok = isinstance(value, list) and len(value) == length and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+        if not ok:
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be a list of {length} finite numbers")
+        return tuple(float(v) for v in value)
+
+
+# ----------------------------------------------------------------------------- sections
+
+def _simulation(raw) -> SimulationSpec:
+    t = _Table(raw.get("simulation", {}), "simulation")
+    t.check_keys(("dt", "end_time", "integrator", "precision", "effects", "gravity", "allow_unstable",
+                  "skin", "neighbour_capacity", "execution", "stop_when_decided"))
+    dt = t.data.get("dt", "auto")
+    if dt != "auto":
+        dt = t.number("dt", positive=True)
+    effects = t.data.get("effects", ["hertz"])
+    if not isinstance(effects, list) or not all(isinstance(e, str) for e in effects):
+        raise SceneError(f"simulation.effects = {_fmt(effects)} must be a list of effect names; "
+                         f"valid: {', '.join(EFFECTS)}")
+    for name in effects:
+        if name not in EFFECTS:
+            raise SceneError(f"unknown effect {name!r} in simulation.effects; valid: {', '.join(EFFECTS)}")
+    if len(set(effects)) != len(effects):
+        raise SceneError(f"simulation.effects = {_fmt(effects)} lists an effect twice; list each once")
+    for name in effects:
+        for needed in EFFECTS[name].requires:
+            if needed not in effects:
+                raise SceneError(f"effect {name!r} in simulation.effects needs {needed!r}; "
+                                 f"add {needed!r} to simulation.effects")
+    return SimulationSpec(
+        dt=dt,
+        end_time=t.number("end_time", 1e-6, positive=True),
+        integrator=t.string("integrator", "velocity_verlet", choices=INTEGRATORS),
+        precision=t.string("precision", "f64", choices=PRECISIONS),
+        effects=tuple(effects),
+        gravity=t.vector("gravity", 3, (0.0, 0.0, -9.81)),
+        allow_unstable=t.boolean("allow_unstable", False),
+        skin=t.number("skin", None, positive=True),
+        neighbour_capacity=t.integer("neighbour_capacity", None, minimum=1),
+        execution=t.string("execution", "auto", choices=EXECUTIONS),
+        stop_when_decided=t.boolean("stop_when_decided", True),
+    )
+
+
+def _guards(raw) -> GuardSpec:
+    t = _Table(raw.get("guards", {}), "guards")
+    t.check_keys(("max_overlap_ratio", "warn_overlap_ratio", "max_step_displacement", "energy_rise",
+                  "check_every"))
+    d = GuardSpec()
+    return GuardSpec(
+        max_overlap_ratio=t.number("max_overlap_ratio", d.max_overlap_ratio, positive=True),
+        warn_overlap_ratio=t.number("warn_overlap_ratio", d.warn_overlap_ratio, positive=True),
+        max_step_displacement=t.number("max_step_displacement", d.max_step_displacement, positive=True),
+        energy_rise=t.number("energy_rise", d.energy_rise, positive=True),
+        check_every=t.integer("check_every", d.check_every, minimum=1),
+    )
+
+
+def _materials(raw) -> dict:
+    tables = raw.get("materials", {})
+    if not isinstance(tables, dict):
+        raise SceneError(f"materials = {_fmt(tables)} must be a table of [materials.NAME] tables")
+    merged = {name: dict(values) for name, values in BUILTIN_MATERIALS.items()}
+    for name, values in tables.items():
+        t = _Table(values, f"materials.{name}")
+        t.check_keys(MATERIAL_KEYS)
+        entry = merged.setdefault(name, {})
+        for key in MATERIAL_KEYS:
+            if t.has(key):
+                positive = key in ("density", "youngs_modulus", "yield_stress")
+                entry[key] = t.number(key, positive=positive, nonnegative=not positive)
+        if t.has("poisson_ratio") and not -1.0 < entry["poisson_ratio"] < 0.5:
+            raise SceneError(f"materials.{name}.poisson_ratio = {entry['poisson_ratio']} must lie in (-1, 0.5)")
+    return {name: Material(name=name, **values) for name, values in merged.items()}
+
+
+def _particles(raw) -> tuple:
+    items = raw.get("particles", [])
+    if not isinstance(items, list):
+        raise SceneError(f"particles = {_fmt(items)} must be an array of [[particles]] tables")
+    specs, names = [], set()
+    for k, item in enumerate(items):
+        t = _Table(item, f"particles[{k}]")
+        t.check_keys(("name", "position", "velocity", "diameter", "material", "fixed"))
+        name = t.string("name", None)
+        if name is not None:
+            if name in names:
+                raise SceneError(f"particles[{k}].name = {name!r} is used twice; names must be unique")
+            names.add(name)
+        specs.append(ParticleSpec(
+            position=t.vector("position", 3, required=True),
+            velocity=t.vector("velocity", 3, (0.0, 0.0, 0.0)),
+            diameter=t.number("diameter", required=True, positive=True),
+            material=t.string("material", required=True),
+            fixed=t.boolean("fixed", False),
+            name=name,
+        ))
+    return tuple(specs)
+
+
+def _walls(raw) -> tuple:
+    items = raw.get("walls", [])
+    if not isinstance(items, list):
+        raise SceneError(f"walls = {_fmt(items)} must be an array of [[walls]] tables")
+    walls = []
+    for k, item in enumerate(items):
+        t = _Table(item, f"walls[{k}]")
+        t.check_keys(("point", "normal", "material"))
+        normal = t.vector("normal", 3, required=True)
+        length = math.sqrt(sum(c * c for c in normal))
+        if length == 0.0:
+            raise SceneError(f"walls[{k}].normal = {list(normal)} must not be zero")
+        walls.append(WallSpec(point=t.vector("point", 3, required=True),
+                              normal=tuple(c / length for c in normal),
+                              material=t.string("material", required=True)))
+    return tuple(walls)
+
+
+def _bed(raw) -> BedSpec | None:
+    if "bed" not in raw:
+        return None
+    t = _Table(raw["bed"], "bed")
+    kind = t.string("kind", required=True, choices=BED_KINDS)
+    common = ("kind", "material", "settle", "floor", "side_walls")
+    per_kind = {
+        "cubic_lattice": ("nx", "ny", "nz", "diameter"),
+        "random": ("porosity", "n", "footprint", "mean", "std", "distribution", "seed", "periodic"),
+        "file": ("path",),
+    }
+    t.check_keys(common + per_kind[kind])
+    spec = BedSpec(
+        kind=kind,
+        material=t.string("material", required=True),
+        nx=t.integer("nx", 10, minimum=1),
+        ny=t.integer("ny", 10, minimum=1),
+        nz=t.integer("nz", 10, minimum=1),
+        diameter=t.number("diameter", None, positive=True, required=(kind == "cubic_lattice")),
+        porosity=t.number("porosity", 0.48, positive=True),
+        n=t.integer("n", None, minimum=1),
+        footprint=t.vector("footprint", 2, None),
+        mean=t.number("mean", 55e-6, positive=True),
+        std=t.number("std", 6e-6, nonnegative=True),
+        distribution=t.string("distribution", "lognormal", choices=DISTRIBUTIONS),
+        seed=t.integer("seed", 0, minimum=0),
+        periodic=t.boolean("periodic", False),
+        path=t.string("path", None, required=(kind == "file")),
+        settle=t.boolean("settle", None),
+        floor=t.boolean("floor", True),
+        side_walls=t.boolean("side_walls", None),
+    )
+    if spec.porosity >= 1.0:
+        raise SceneError(f"bed.porosity = {spec.porosity} must be below 1")
+    return spec
+
+
+def _impact(raw) -> ImpactSpec | None:
+    if "impact" not in raw:
+        return None
+    t = _Table(raw["impact"], "impact")
+    t.check_keys(("speed", "diameter", "material", "offset", "height", "angle"))
+    angle = t.number("angle", 0.0)
+    if not -90.0 < angle < 90.0:
+        raise SceneError(f"impact.angle = {angle} must lie in (-90, 90) degrees from the bed normal")
+    return ImpactSpec(
+        speed=t.number("speed", required=True, nonnegative=True),
+        diameter=t.number("diameter", required=True, positive=True),
+        material=t.string("material", required=True),
+        offset=t.vector("offset", 2, (0.0, 0.0)),
+        height=t.number("height", 1e-6, nonnegative=True),
+        angle=angle,
+    )
+
+
+def _output(raw) -> OutputSpec:
+    t = _Table(raw.get("output", {}), "output")
+    t.check_keys(("dir", "track_every", "frames_every", "checkpoint_every"))
+    return OutputSpec(
+        dir=t.string("dir", None),
+        track_every=t.integer("track_every", 10, minimum=1),
+        frames_every=t.integer("frames_every", 0, minimum=0),
+        checkpoint_every=t.integer("checkpoint_every", 0, minimum=0),
+    )
+
+
+def _check_materials_used(scene: Scene):
+    users = [(f"particles[{k}].material", p.material) for k, p in enumerate(scene.particles)]
+    users += [(f"walls[{k}].material", w.material) for k, w in enumerate(scene.walls)]
+    if scene.bed is not None:
+        users.append(("bed.material", scene.bed.material))
+    if scene.impact is not None:
+        users.append(("impact.material", scene.impact.material))
+    for key, name in users:
+        if name not in scene.materials:
+            raise SceneError(f"unknown material {name!r} in {key}; valid: {', '.join(sorted(scene.materials))} "
+                             f"(or define [materials.{name}])")
+        material = scene.materials[name]
+        for effect in scene.simulation.effects:
+            for prop in EFFECTS[effect].material_keys:
+                if getattr(material, prop) is None:
+                    raise SceneError(f"materials.{name}.{prop} is missing but effect {effect!r} needs it "
+                                     f"(used by {key}); add it to [materials.{name}]")
+
+
+# ----------------------------------------------------------------------------- entry points
+
+TOP_LEVEL = ("simulation", "guards", "materials", "particles", "walls", "bed", "impact", "output")
+
+
+def parse_override(text: str):
+    """'section.key=value' -> (['section', 'key'], value); the value is read as TOML, else a string."""
+    if "=" not in text:
+        raise SceneError(f"--set {text!r} must look like section.key=value")
+    path, value_text = text.split("=", 1)
+    keys = [k for k in path.strip().split(".")]
+    if not path.strip() or any(not k for k in keys):
+        raise SceneError(f"--set {text!r} has an empty key; use section.key=value")
+    try:
+        value = tomllib.loads(f"v = {value_text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = value_text
+    return keys, value
+
+
+def apply_overrides(raw: dict, overrides) -> dict:
+    """Return a copy of a raw scene dict with dotted overrides applied (numeric parts index arrays)."""
+    raw = copy.deepcopy(raw)
+    for text in overrides:
+        keys, value = parse_override(text) if isinstance(text, str) else text
+        node = raw
+        for depth, key in enumerate(keys[:-1]):
+            if isinstance(node, list):
+                node = _list_item(node, key, keys[:depth + 1])
+            else:
+                node = node.setdefault(key, {})
+        last = keys[-1]
+        if isinstance(node, list):
+            index = _list_index(node, last, keys)
+            node[index] = value
+        elif isinstance(node, dict):
+            node[last] = value
+        else:
+            raise SceneError(f"--set {'.'.join(keys)}: {'.'.join(keys[:-1])} is not a table")
+    return raw
+
+
+def _list_index(node, key, keys):
+    if not key.isdigit() or int(key) >= len(node):
+        raise SceneError(f"--set {'.'.join(keys)}: {key!r} is not an index of an array of {len(node)}")
+    return int(key)
+
+
+def _list_item(node, key, keys):
+    return node[_list_index(node, key, keys)]
+
+
+def scene_from_dict(raw: dict, *, source="<scene>", stem="scene", base_dir=".") -> Scene:
+    if not isinstance(raw, dict):
+        raise SceneError("a scene must be a TOML table")
+    for key in raw:
+        if key not in TOP_LEVEL:
+            raise SceneError(f"unknown section '{key}'; valid: {', '.join(TOP_LEVEL)}")
+    scene = Scene(
+        simulation=_simulation(raw),
+        guards=_guards(raw),
+        materials=_materials(raw),
+        particles=_particles(raw),
+        walls=_walls(raw),
+        bed=_bed(raw),
+        impact=_impact(raw),
+        output=_output(raw),
+        source=source,
+        stem=stem,
+        base_dir=str(base_dir),
+        raw=raw,
+    )
+    if not scene.particles and scene.bed is None and scene.impact is None:
+        raise SceneError("the scene has no particles; add [[particles]], a [bed] or an [impact]")
+    if scene.impact is not None and scene.bed is None:
+        raise SceneError("[impact] needs a [bed] to aim at; add a [bed] table or use [[particles]]")
+    _check_materials_used(scene)
+    return scene
+
+
+def load_scene(path, overrides=()) -> Scene:
+    """Read and validate a scene file; `overrides` are 'section.key=value' strings."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SceneError(f"cannot read scene file '{path}': {exc.strerror}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene file '{path}' is not valid TOML: {exc}") from None
+    raw = apply_overrides(raw, overrides)
+    return scene_from_dict(raw, source=str(path), stem=path.stem, base_dir=path.parent)

@@ -1,0 +1,59 @@
+"""Particle state as Taichi fields (structure of arrays), SI units.
+
+Fixed particles have `inverse_mass` = 0: they exert forces but are never moved. Diagnostics
+are kept per particle so that every reduction is done on the host in a fixed order (float
+atomics would make 2-thread runs irreproducible).
+"""
+
+import numpy as np
+import taichi as ti
+
+
+@ti.data_oriented
+class ParticleState:
+    def __init__(self, n, real):
+        self.n = n
+        vec3 = ti.types.vector(3, real)
+        self.position = ti.Vector.field(3, real, n)            # m
+        self.velocity = ti.Vector.field(3, real, n)            # m/s
+        self.force = ti.Vector.field(3, real, n)               # N, sum of all forces at the last evaluation
+        self.position_initial = ti.Vector.field(3, real, n)    # m, at t = 0 (gravity potential reference)
+        self.radius = ti.field(real, n)                        # m
+        self.mass = ti.field(real, n)                          # kg
+        self.inverse_mass = ti.field(real, n)                  # 1/kg, 0 for fixed particles
+        self.material = ti.field(ti.i32, n)                    # index into the material-pair table
+        # diagnostics
+        self.n_contacts = ti.field(ti.i32, n)                  # contacts at the last force evaluation
+        self.max_overlap = ti.field(real, n)                   # m, largest overlap over its contacts so far
+        self.max_overlap_ratio = ti.field(real, n)             # largest overlap / R* so far
+        self.first_contact_step = ti.field(ti.i32, n)          # step of the first contact, -1 if none yet
+        self.last_contact_end_step = ti.field(ti.i32, n)       # step its last contact ended, -1 if none yet
+        self.dissipated_plastic = ti.field(real, n)            # J, ended contacts (half of each pair)
+        self.dissipated_friction = ti.field(real, n)           # J, half of each pair contact, all of a wall's
+        self.energy = ti.Vector.field(5, real, n)              # J: kinetic, elastic, adhesion, gravity, plastic(active)
+        self._vec3 = vec3
+
+    def load(self, position, velocity, radius, mass, fixed, material):
+        self.position.from_numpy(np.ascontiguousarray(position))
+        self.position_initial.from_numpy(np.ascontiguousarray(position))
+        self.velocity.from_numpy(np.ascontiguousarray(velocity))
+        self.radius.from_numpy(np.ascontiguousarray(radius))
+        self.mass.from_numpy(np.ascontiguousarray(mass))
+        inverse = np.where(fixed, 0.0, 1.0 / mass)
+        self.inverse_mass.from_numpy(np.ascontiguousarray(inverse))
+        self.material.from_numpy(np.ascontiguousarray(material, dtype=np.int32))
+        self.first_contact_step.fill(-1)
+        self.last_contact_end_step.fill(-1)
+
+    # host-side views -------------------------------------------------------------
+    def snapshot(self):
+        """All per-particle arrays as numpy (for checkpoints and output)."""
+        return {name: getattr(self, name).to_numpy() for name in self.SNAPSHOT_FIELDS}
+
+    def restore(self, arrays):
+        for name in self.SNAPSHOT_FIELDS:
+            getattr(self, name).from_numpy(np.ascontiguousarray(arrays[name]))
+
+    SNAPSHOT_FIELDS = ("position", "velocity", "force", "position_initial", "radius", "mass", "inverse_mass",
+                       "material", "n_contacts", "max_overlap", "max_overlap_ratio", "first_contact_step",
+                       "last_contact_end_step", "dissipated_plastic", "dissipated_friction")
