@@ -1,0 +1,34 @@
+"""Sphere beds for taichi-dem: simple cubic lattices and random beds at a target porosity.
+
+Pure NumPy/SciPy (plus meshio and matplotlib for files and figures); imports
+nothing from the simulator, which takes a ``Bed`` from here.
+"""
+
+from packing.bed import Bed
+from packing.distributions import (
+    LogNormal,
+    Monodisperse,
+    TableDistribution,
+    distribution_from_description,
+    distribution_from_name,
+)
+from packing.errors import PackingError
+from packing.io import load_bed, save_bed
+from packing.lattice import cubic_lattice
+from packing.metrics import metrics
+from packing.plot import plot_bed
+
+__all__ = [
+    "Bed",
+    "LogNormal",
+    "Monodisperse",
+    "PackingError",
+    "TableDistribution",
+    "cubic_lattice",
+    "distribution_from_description",
+    "distribution_from_name",
+    "load_bed",
+    "metrics",
+    "plot_bed",
+    "save_bed",
+]
