@@ -1,0 +1,156 @@
+"""Command line: `taichi-dem run | pack | sweep | accuracy | export | plot`.
+
+Exit status: 0 success, 2 bad input (one-line message, nothing written), 3 a stability guard
+stopped the run. With --json, stdout carries only JSON: everything else (Taichi's banner,
+progress) goes to stderr.
+"""
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from .errors import GuardTrip, SceneError
+
+
+@contextlib.contextmanager
+def stdout_to_stderr(enabled=True):
+    """Send fd 1 to fd 2 (Taichi's C++ logger writes to fd 1 directly); yield the real stdout."""
+    if not enabled:
+        yield sys.stdout
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    real = os.fdopen(os.dup(saved), "w")
+    try:
+        yield real
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        real.flush()
+        real.close()
+
+
+def _out_dir(args, scene):
+    if args.out:
+        return Path(args.out)
+    if scene.output.dir:
+        return Path(scene.output.dir)
+    return Path("results") / scene.stem
+
+
+def cmd_run(args):
+    from .scene import load_scene
+
+    scene = load_scene(args.scene, args.set or [])
+    with stdout_to_stderr(args.json) as out:
+        from .simulation import Simulation
+
+        info = sys.stderr if args.json else out
+        sim = Simulation(scene, threads=args.threads, progress=not args.quiet, arch=args.arch)
+        print(f"{sim.assembly.n} particles, effects {list(scene.simulation.effects)}, "
+              f"integrator {scene.simulation.integrator}, {scene.simulation.precision}", file=info)
+        print(f"Rayleigh time {sim.t_rayleigh:.4g} s, contact time {sim.t_contact:.4g} s, "
+              f"stable dt <= {sim.dt_max:.4g} s; dt = {sim.dt:.4g} s ({sim.n_steps} steps)", file=info)
+        out_dir = _out_dir(args, scene)
+        summary = sim.run(out_dir)
+        print(f"done: {summary['steps']} steps in {summary['step_time_s']:.3g} s "
+              f"({summary['particle_steps_per_s']:.3g} particle-steps/s), energy drift {summary['energy']['drift']:.3g}; "
+              f"results in {out_dir}", file=info)
+        for warning in summary["warnings"]:
+            print(f"warning: {warning}", file=sys.stderr)
+        if args.json:
+            out.write(json.dumps(summary) + "\n")
+    return 0
+
+
+def cmd_pack(args):
+    import packing
+
+    from .output import atomic_write_text
+
+    try:
+        if args.kind == "lattice":
+            bed = packing.cubic_lattice(args.nx, args.ny, args.nz, args.diameter)
+        else:
+            distribution = packing.distribution_from_name(args.distribution, args.mean, args.std)
+            bed = packing.random_bed(porosity=args.porosity, n=args.n,
+                                     footprint=tuple(args.footprint) if args.footprint else None,
+                                     distribution=distribution, seed=args.seed, periodic=args.periodic)
+        metrics = packing.metrics(bed)
+    except packing.PackingError as exc:
+        raise SceneError(str(exc)) from None
+    if args.out:
+        packing.save_bed(bed, args.out)
+    if args.plot:
+        packing.plot_bed(bed, args.plot)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        for key in ("n", "bulk_porosity", "global_porosity", "mean_coordination", "max_overlap_ratio", "top"):
+            if key in metrics:
+                print(f"{key}: {metrics[key]}")
+        if "size_stats" in metrics:
+            print(f"size_stats: {metrics['size_stats']}")
+        if args.out:
+            print(f"saved {args.out}")
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="taichi-dem", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scene file")
+    run.add_argument("scene")
+    run.add_argument("--out", help="output folder (default: output.dir or results/<scene stem>)")
+    run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scene key")
+    run.add_argument("--json", action="store_true", help="print the summary as JSON on stdout, nothing else")
+    run.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    run.add_argument("--arch", default="cpu", help="Taichi backend (cpu default; cuda/vulkan where present)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    pack = sub.add_parser("pack", help="build a bed: lattice or random")
+    pack.add_argument("kind", choices=("lattice", "random"))
+    pack.add_argument("--nx", type=int, default=10)
+    pack.add_argument("--ny", type=int, default=10)
+    pack.add_argument("--nz", type=int, default=10)
+    pack.add_argument("--diameter", type=float, default=54e-6, help="m (lattice)")
+    pack.add_argument("--porosity", type=float, default=0.48)
+    pack.add_argument("--n", type=int, default=None)
+    pack.add_argument("--footprint", type=float, nargs=2, metavar=("LX", "LY"), default=None)
+    pack.add_argument("--mean", type=float, default=55e-6, help="m, number-weighted mean diameter")
+    pack.add_argument("--std", type=float, default=6e-6, help="m, number-weighted SD of the diameter")
+    pack.add_argument("--distribution", default="lognormal")
+    pack.add_argument("--seed", type=int, default=0)
+    pack.add_argument("--periodic", action="store_true")
+    pack.add_argument("--out", help=".npz, .vtu or .xdmf")
+    pack.add_argument("--plot", help="PNG figure of the bed")
+    pack.add_argument("--json", action="store_true")
+    pack.set_defaults(func=cmd_pack)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except GuardTrip as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,19 @@
+"""Test session setup: Taichi is initialised once per process (f64, 2 threads, cache in the repo)."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", str(Path(__file__).resolve().parent.parent / ".ti_cache"))
+
+THREADS = 2
+
+
+@pytest.fixture(scope="session")
+def taichi_runtime():
+    from taichi_dem import runtime
+
+    runtime.init("f64", threads=THREADS)
+    return runtime

@@ -1,0 +1,52 @@
+"""Verlet lists from the cell grid equal a brute-force all-pairs search."""
+
+import numpy as np
+import pytest
+
+from builders import scene, sphere
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_neighbour_rows_equal_brute_force(seed, taichi_runtime):
+    from taichi_dem import Simulation
+
+    rng = np.random.default_rng(seed)
+    n = 300
+    diameters = rng.lognormal(np.log(50e-6), 0.3, n)
+    box = 12 * 50e-6
+    positions = rng.uniform(0, box, (n, 3))
+    # keep the configuration legal: drop spheres overlapping beyond the guard bound
+    keep = []
+    for i in range(n):
+        ok = all(np.linalg.norm(positions[i] - positions[j]) > 0.9 * (diameters[i] + diameters[j]) / 2
+                 for j in keep)
+        if ok:
+            keep.append(i)
+    parts = [sphere(positions[i], (0, 0, 0), diameters[i]) for i in keep]
+    sim = Simulation(scene(parts, end_time=1e-9, gravity=(0, 0, 0)))
+    nl = sim.engine.neighbours
+    pos = sim.engine.state.position.to_numpy()
+    rad = sim.engine.state.radius.to_numpy()
+    assert nl.pairs() == nl.brute_force_pairs(pos, rad)
+    assert len(nl.pairs()) > 0
+
+
+def test_rebuild_keeps_lists_exact_after_motion(taichi_runtime):
+    """After particles have moved (several rebuilds) the rows still equal the brute-force pairs."""
+    from taichi_dem import Simulation
+
+    rng = np.random.default_rng(5)
+    parts = [sphere(rng.uniform(0, 4e-4, 3), rng.normal(0, 2.0, 3), 40e-6) for _ in range(60)]
+    keep = []
+    for p in parts:
+        if all(np.linalg.norm(np.subtract(p["position"], q["position"])) > 45e-6 for q in keep):
+            keep.append(p)
+    sim = Simulation(scene(keep, end_time=2e-5, gravity=(0, 0, 0), execution="serial"))
+    sim.run()
+    nl = sim.engine.neighbours
+    assert int(nl.builds[None]) > 2
+    # rows are valid for positions within skin/2 of the last build; rebuild now and compare
+    sim.engine.rebuild()
+    pos = sim.engine.state.position.to_numpy()
+    rad = sim.engine.state.radius.to_numpy()
+    assert nl.pairs() == nl.brute_force_pairs(pos, rad)
