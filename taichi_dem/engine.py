@@ -128,11 +128,11 @@ class Engine:
                     if overlap > -self.contact_tolerance * reduced_radius:
                         inv_sum = inv_i + self.state.inverse_mass[j]
                         reduced_mass = 1.0 / inv_sum if inv_sum > 0.0 else 0.0
-                        f, overlap_max, power = self.model.force(
+                        f, overlap_max, work = self.model.force(
                             overlap, normal, v_i - self.state.velocity[j], reduced_radius, reduced_mass,
                             mat_i, mat_j, overlap_max, dt)
                         force += f
-                        friction_work += 0.5 * power * dt
+                        friction_work += 0.5 * work
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / reduced_radius)
@@ -151,10 +151,10 @@ class Engine:
                         overlap_max = self.history.wall_overlap_max[i, w]
                     if overlap > -self.contact_tolerance * r_i:
                         reduced_mass = self.state.mass[i]
-                        f, overlap_max, power = self.model.force(overlap, normal, v_i, r_i, reduced_mass,
-                                                                 mat_i, mat_w, overlap_max, dt)
+                        f, overlap_max, work = self.model.force(overlap, normal, v_i, r_i, reduced_mass,
+                                                                mat_i, mat_w, overlap_max, dt)
                         force += f
-                        friction_work += power * dt
+                        friction_work += work
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / r_i)
