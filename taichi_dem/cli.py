@@ -101,6 +101,9 @@ def cmd_pack(args):
     return 0
 
 
+SUBCOMMAND_MODULES = ("sweep", "accuracy", "export", "plot")
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="taichi-dem", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -133,6 +136,16 @@ def build_parser():
     pack.add_argument("--plot", help="PNG figure of the bed")
     pack.add_argument("--json", action="store_true")
     pack.set_defaults(func=cmd_pack)
+
+    # Further commands live in their own modules; each registers its parser and handler.
+    import importlib
+
+    for module in SUBCOMMAND_MODULES:
+        try:
+            importlib.import_module(f"taichi_dem.{module}").add_parser(sub)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"taichi_dem.{module}":
+                raise
     return parser
 
 

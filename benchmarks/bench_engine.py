@@ -1,0 +1,106 @@
+"""Engine throughput: particle-steps per second, and where the time goes.
+
+    python benchmarks/bench_engine.py              # both scenes, 1 and 2 threads
+    python benchmarks/bench_engine.py --quick      # fewer steps
+
+(a) the paper's 10x10x10 lattice of 54 um bronze spheres on a floor, hit by one sphere at
+    0.6 m/s, Hertz + gravity + friction, dt = 1e-9 s, 20,000 steps;
+(b) a 46^3 = 97,336-sphere lattice, same physics, 500 steps.
+Each (scene, threads) runs in its own process (Taichi's thread count is fixed per process).
+The phase profile times each phase kernel alone (parallel mode) or a serial chunk.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+def scene_dict(n_side, effects, steps, dt=1e-9):
+    return {
+        "simulation": {"dt": dt, "end_time": steps * dt, "integrator": "velocity_verlet",
+                       "effects": effects, "stop_when_decided": False},
+        "bed": {"kind": "cubic_lattice", "nx": n_side, "ny": n_side, "nz": n_side, "diameter": 54e-6,
+                "material": "bronze", "settle": False},
+        "impact": {"speed": 0.6, "diameter": 54e-6, "material": "bronze", "offset": [27e-6, 27e-6],
+                   "height": 1e-7},
+        "output": {"track_every": 1000},
+        "guards": {"check_every": 2000},
+    }
+
+
+def child(args):
+    os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+    from taichi_dem import runtime
+    from taichi_dem.scene import scene_from_dict
+    from taichi_dem.simulation import Simulation
+
+    runtime.init("f64", threads=args.threads)
+    raw = scene_dict(args.side, args.effects.split(","), args.steps)
+    t0 = time.perf_counter()
+    sim = Simulation(scene_from_dict(raw))
+    setup = time.perf_counter() - t0
+    summary = sim.run()
+    engine = sim.engine
+    profile = {}
+    reps = max(1, min(200, int(2e6 / sim.assembly.n)))
+    if not sim.cfg.serial:
+        import taichi as ti
+        for name, kernel in (("integrate_before", engine.before_force_parallel), ("neighbour_build", engine.rebuild),
+                             ("forces_and_integrate_after", engine.force_and_after_parallel)):
+            kernel()
+            ti.sync()
+            t = time.perf_counter()
+            for _ in range(reps):
+                kernel()
+            ti.sync()
+            profile[name] = (time.perf_counter() - t) / reps
+    result = {"n": sim.assembly.n, "threads": args.threads, "steps": summary["steps"],
+              "step_time_s": summary["step_time_s"], "particle_steps_per_s": summary["particle_steps_per_s"],
+              "setup_and_compile_s": setup, "execution": summary["execution"],
+              "neighbour_builds": summary["neighbours"]["builds"], "profile_s_per_call": profile}
+    print("RESULT " + json.dumps(result))
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--child", action="store_true")
+    p.add_argument("--side", type=int, default=10)
+    p.add_argument("--steps", type=int, default=20000)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--effects", default="hertz,gravity,friction")
+    p.add_argument("--only", choices=("small", "large"), default=None)
+    args = p.parse_args()
+    if args.child:
+        child(args)
+        return
+    cases = [("a: 10x10x10 lattice + incident", 10, 2000 if args.quick else 20000),
+             ("b: 46^3 lattice + incident", 46, 50 if args.quick else 500)]
+    if args.only == "small":
+        cases = cases[:1]
+    elif args.only == "large":
+        cases = cases[1:]
+    print(f"{'scene':34s} {'threads':>7s} {'N':>7s} {'steps':>6s} {'step s':>8s} {'p-steps/s':>10s}  profile")
+    for label, side, steps in cases:
+        for threads in (1, 2):
+            out = subprocess.run([sys.executable, __file__, "--child", "--side", str(side), "--steps", str(steps),
+                                  "--threads", str(threads), "--effects", args.effects],
+                                 capture_output=True, text=True, cwd=ROOT)
+            line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+            if not line:
+                print(out.stderr[-2000:])
+                continue
+            r = json.loads(line[0][7:])
+            prof = ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in r["profile_s_per_call"].items())
+            print(f"{label:34s} {threads:7d} {r['n']:7d} {r['steps']:6d} {r['step_time_s']:8.3f} "
+                  f"{r['particle_steps_per_s']:10.3g}  {r['execution']}; {r['neighbour_builds']} builds; {prof}")
+
+
+if __name__ == "__main__":
+    main()
