@@ -1,0 +1,544 @@
+"""`taichi-dem sweep`: run one scene over a grid of overrides, in parallel, resumable.
+
+    taichi-dem sweep SWEEP.toml [--out DIR] [--workers N] [--threads-per-run 1]
+                     [--scheduler tcp://host:port] [--quiet]
+
+The sweep file names its scene (a path relative to the sweep file), optional fixed overrides for
+every run, and the grid. Keys are the dotted paths of `taichi-dem run --set` (numeric parts index
+arrays: `particles.0.velocity`):
+
+    scene = "random_bed_impact.toml"
+    [set]                                    # optional: the same for every run
+    "simulation.end_time" = 2e-5
+    [grid]                                   # each key: the list of values to sweep
+    "impact.speed" = [0.2, 0.6, 1.2]
+    "impact.offset" = [[0.0, 0.0], [1.3e-5, -7e-6]]
+    "bed.seed" = [1, 2]
+
+The runs are the Cartesian product of the grid, keys in file order, the last key varying fastest.
+Run number i has the id `<i zero-padded>-<8 hex digits of a hash of its overrides>` and writes into
+`DIR/runs/<run id>/` (the `run` command's summary.json and tracks.csv, plus run.log with its
+output). Every grid point is checked with the scene loader before anything runs: a point the
+loader refuses is recorded as failed without running; when no point loads (a misspelt grid key,
+say) the sweep is refused with exit 2.
+
+Results: `DIR/results.csv`, one row per finished run in grid order, rewritten atomically after each
+run. Columns: one per grid key, named by the dotted key verbatim (strings as written, other values
+as TOML text, e.g. `[0.0, 1.3e-05]`), then `run_id`, `status` (ok/failed), `ejected_count`,
+`stuck` (true/false), `rebound_speed` (m/s), `wall_time_s` and `error` (the failed run's one-line
+message). The outcome columns are empty for failed runs and for scenes without an `[impact]`.
+
+Nothing lost: a run is finished exactly when its summary.json exists (the run writes it last,
+atomically). Started again with the same command and `--out`, a sweep keeps the finished runs,
+deletes the folders of runs that never finished and runs those again, so its results.csv equals
+that of an uninterrupted sweep (apart from wall_time_s). Failed runs without a summary are run
+again too, since their failure may have been the interruption. `DIR/sweep.json` holds the sweep's
+definition (scene path and text hash, [set], [grid], threads per run); a DIR made by a different
+definition is refused.
+
+Engines: by default `--workers` subprocesses on this machine (default: cores / threads per run);
+with `--scheduler`, tasks on a Dask distributed cluster (`pip install taichi-dem[cluster]`), where
+DIR and the scene must be visible at the same paths on every worker. Either way each run is
+`python -m taichi_dem.cli run SCENE --out DIR/runs/<run id> --threads <threads-per-run> --set ...`
+with a fixed thread count, so results do not depend on where or in what order runs are scheduled.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import hashlib
+import io
+import itertools
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SceneError
+from .output import atomic_write_text
+from .scene import load_scene
+
+SWEEP_KEYS = ("scene", "set", "grid")
+RESULT_COLUMNS = ("run_id", "status", "ejected_count", "stuck", "rebound_speed", "wall_time_s", "error")
+RUNS = "runs"
+SUMMARY = "summary.json"
+RUN_LOG = "run.log"
+DEFINITION = "sweep.json"
+RESULTS = "results.csv"
+
+
+# ----------------------------------------------------------------------------- the sweep file
+
+@dataclass(frozen=True)
+class Sweep:
+    source: Path          # the sweep file
+    scene: Path           # the scene file, absolute
+    scene_text: str
+    fixed: tuple          # (dotted key, value) from [set], applied to every run
+    grid: tuple           # (dotted key, tuple of values) in file order
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    index: int
+    run_id: str
+    values: tuple         # (dotted key, value), one per grid key
+    overrides: tuple      # `--set` texts: [set] first, then the grid values
+
+    @property
+    def label(self):
+        return ", ".join(f"{key}={toml_text(value)}" for key, value in self.values)
+
+
+def toml_text(value) -> str:
+    """A value as TOML text that tomllib reads back equal: how --set carries it to a run."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)  # Python's float repr (1e-05, inf, nan) is also TOML
+    if isinstance(value, str):
+        return json.dumps(value)  # JSON's string escapes are a subset of TOML's
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_text(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(key)} = {toml_text(item)}" for key, item in value.items()) + "}"
+    raise SceneError(f"value {value!r} of type {type(value).__name__} cannot be swept; "
+                     "use numbers, strings, booleans, arrays or tables")
+
+
+def _dotted_items(table, prefix=""):
+    """Flatten nested tables, so `impact.speed = ...` (bare) reads like `"impact.speed" = ...`."""
+    for key, value in table.items():
+        if isinstance(value, dict):
+            yield from _dotted_items(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+def _table(raw, name, path):
+    table = raw.get(name, {})
+    if not isinstance(table, dict):
+        raise SceneError(f"{name} = {table!r} in sweep file '{path}' must be a table; write [{name}]")
+    items = list(_dotted_items(table))
+    keys = [key for key, _ in items]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise SceneError(f"[{name}] '{key}' in sweep file '{path}' is given twice; keep one")
+    return items
+
+
+def _grid_values(key, values, path):
+    if not isinstance(values, list) or not values:
+        raise SceneError(f"[grid] '{key}' = {values!r} in sweep file '{path}' must be a non-empty list of "
+                         f"values to sweep; for one value write [{toml_text(values)}] or move it to [set]")
+    for value in values:
+        toml_text(value)
+    return tuple(values)
+
+
+def load_sweep(path) -> Sweep:
+    """Read a sweep file; the scene path is taken relative to the sweep file."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise SceneError(f"cannot read sweep file '{path}': {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"sweep file '{path}' is not valid TOML: {exc}") from None
+    for key in raw:
+        if key not in SWEEP_KEYS:
+            raise SceneError(f"unknown key '{key}' in sweep file '{path}'; valid: {', '.join(SWEEP_KEYS)}")
+    scene = raw.get("scene")
+    if not isinstance(scene, str):
+        raise SceneError(f"scene = {scene!r} in sweep file '{path}' must be the scene file's path "
+                         "(relative to the sweep file), e.g. scene = \"impact.toml\"")
+    scene_path = (path.parent / scene).resolve()
+    try:
+        scene_text = scene_path.read_text()
+    except OSError as exc:
+        raise SceneError(f"scene = {scene!r} in sweep file '{path}': cannot read '{scene_path}': "
+                         f"{exc.strerror}") from None
+    fixed = _table(raw, "set", path)
+    grid = [(key, _grid_values(key, values, path)) for key, values in _table(raw, "grid", path)]
+    if not grid:
+        raise SceneError(f"sweep file '{path}' has no [grid]; add one, e.g. [grid] \"impact.speed\" = [0.2, 0.6]")
+    for key, _ in grid:
+        if any(key == fixed_key for fixed_key, _ in fixed):
+            raise SceneError(f"'{key}' is in both [set] and [grid] of sweep file '{path}'; keep one")
+    for _, value in fixed:
+        toml_text(value)
+    return Sweep(source=path, scene=scene_path, scene_text=scene_text, fixed=tuple(fixed), grid=tuple(grid))
+
+
+def run_id(index, width, overrides) -> str:
+    """Stable across restarts: the grid position, plus a hash that tells runs of edited grids apart."""
+    digest = hashlib.sha256("\n".join(overrides).encode()).hexdigest()[:8]
+    return f"{index:0{width}d}-{digest}"
+
+
+def expand_grid(sweep: Sweep) -> list:
+    """The Cartesian product of the grid in file order, the last key varying fastest."""
+    keys = [key for key, _ in sweep.grid]
+    combinations = list(itertools.product(*(values for _, values in sweep.grid)))
+    width = max(4, len(str(len(combinations) - 1)))
+    fixed = tuple(f"{key}={toml_text(value)}" for key, value in sweep.fixed)
+    points = []
+    for index, combination in enumerate(combinations):
+        values = tuple(zip(keys, combination))
+        overrides = fixed + tuple(f"{key}={toml_text(value)}" for key, value in values)
+        points.append(GridPoint(index, run_id(index, width, overrides), values, overrides))
+    return points
+
+
+def refused_points(sweep: Sweep, points) -> dict:
+    """run id -> the scene loader's message, for the points it refuses; refuse the sweep if it refuses all.
+
+    Every point carries every grid key, so a key the scene does not have makes every point fail.
+    """
+    refused = {}
+    for point in points:
+        try:
+            load_scene(sweep.scene, point.overrides)
+        except SceneError as exc:
+            refused[point.run_id] = str(exc)
+    if len(refused) == len(points):
+        first = points[0]
+        raise SceneError(f"no grid point of sweep file '{sweep.source}' is a valid scene, so nothing was run; "
+                         f"the first ({first.label}) gives: {refused[first.run_id]}")
+    return refused
+
+
+def definition(sweep: Sweep, threads_per_run: int) -> dict:
+    """What fixes the runs' results; stored in DIR so a restart can check it resumes the same sweep."""
+    return {
+        "scene": str(sweep.scene),
+        "scene_sha256": hashlib.sha256(sweep.scene_text.encode()).hexdigest(),
+        "set": [[key, value] for key, value in sweep.fixed],
+        "grid": [[key, list(values)] for key, values in sweep.grid],
+        "threads_per_run": threads_per_run,
+    }
+
+
+def check_out_dir(out_dir: Path, wanted: dict):
+    """Refuse to mix two sweeps' runs in one folder."""
+    stored_path = out_dir / DEFINITION
+    if not stored_path.exists():
+        if (out_dir / RUNS).exists() or (out_dir / RESULTS).exists():
+            raise SceneError(f"--out '{out_dir}' holds results but no {DEFINITION}, so it cannot be resumed; "
+                             "use a new --out folder")
+        return
+    stored = json.loads(stored_path.read_text())
+    # A JSON round trip makes tuples lists, as they are in the stored file.
+    wanted = json.loads(json.dumps(wanted))
+    changed = [key for key in wanted if stored.get(key) != wanted[key]]
+    if changed:
+        raise SceneError(f"--out '{out_dir}' holds a different sweep ({', '.join(changed)} changed); "
+                         f"use a new --out folder, or delete '{out_dir}' to start over")
+
+
+# ----------------------------------------------------------------------------- one run
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs to run one grid point (plain data, so Dask can ship it)."""
+    run_id: str
+    scene: str
+    overrides: tuple
+    run_dir: str
+    threads: int
+
+    def command(self):
+        # Built where the run happens: a cluster worker's Python need not be at this machine's path.
+        command = [sys.executable, "-m", "taichi_dem.cli", "run", self.scene, "--out", self.run_dir,
+                   "--threads", str(self.threads), "--quiet"]
+        for override in self.overrides:
+            command += ["--set", override]
+        return command
+
+
+@dataclass(frozen=True)
+class RunResult:
+    status: str                 # "ok" or "failed"
+    ejected_count: int | None = None
+    stuck: bool | None = None
+    rebound_speed: float | None = None
+    wall_time_s: float | None = None
+    error: str = ""
+
+
+def result_from_summary(summary: dict) -> RunResult:
+    if summary.get("status") != "ok":
+        trip = summary.get("trip") or {}
+        return RunResult("failed", wall_time_s=summary.get("wall_time_s"),
+                         error=trip.get("message") or f"run ended with status {summary.get('status')!r}")
+    # Only scenes with an [impact] have an outcome.
+    outcome = summary.get("outcome") or {}
+    incident = outcome.get("incident") or {}
+    return RunResult("ok", ejected_count=outcome.get("ejected_count"), stuck=incident.get("stuck"),
+                     rebound_speed=incident.get("rebound_speed"), wall_time_s=summary.get("wall_time_s"))
+
+
+def error_from_log(log_text: str, returncode: int | None, run_id: str) -> str:
+    """The run's own last `error:` line, else what is known about how it ended."""
+    lines = [line.strip() for line in log_text.splitlines()]
+    errors = [line for line in lines if line.startswith("error:")]
+    if errors:
+        return errors[-1][len("error:"):].strip()
+    if returncode is not None and returncode < 0:
+        return f"killed by signal {signal.Signals(-returncode).name}; see {RUNS}/{run_id}/{RUN_LOG}"
+    return f"exit status {returncode} and no {SUMMARY}; see {RUNS}/{run_id}/{RUN_LOG}"
+
+
+def read_result(run_dir: Path, run_id: str, returncode: int | None = None) -> RunResult:
+    """A finished run's result from its summary.json, or a failed one's error from its log."""
+    summary_path = run_dir / SUMMARY
+    if summary_path.exists():
+        return result_from_summary(json.loads(summary_path.read_text()))
+    log_path = run_dir / RUN_LOG
+    log_text = log_path.read_text(errors="replace") if log_path.exists() else ""
+    return RunResult("failed", error=error_from_log(log_text, returncode, run_id))
+
+
+def execute_run(task: RunTask, live=None) -> RunResult:
+    """Run one grid point as a `taichi-dem run` subprocess; on a Dask worker this is the task."""
+    run_dir = Path(task.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / RUN_LOG, "w") as log:
+        process = subprocess.Popen(task.command(), stdout=log, stderr=subprocess.STDOUT)
+        with live.watch(process) if live is not None else contextlib.nullcontext():
+            returncode = process.wait()
+    return read_result(run_dir, task.run_id, returncode)
+
+
+# ----------------------------------------------------------------------------- engines
+
+class LiveProcesses:
+    """The runs this sweep has started, so an interrupted sweep stops them instead of orphaning them."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.running = set()
+        self.stopping = False
+
+    @contextlib.contextmanager
+    def watch(self, process):
+        with self.lock:
+            if self.stopping:
+                process.terminate()
+            self.running.add(process)
+        try:
+            yield
+        finally:
+            with self.lock:
+                self.running.discard(process)
+
+    def stop_all(self):
+        with self.lock:
+            self.stopping = True
+            for process in self.running:
+                process.terminate()
+
+
+class LocalPool:
+    """Runs as subprocesses on this machine, `workers` at a time."""
+
+    def __init__(self, workers: int):
+        self.executor = ThreadPoolExecutor(max_workers=workers)
+        self.live = LiveProcesses()
+
+    def results(self, tasks):
+        """Yield (task, result) as runs finish."""
+        futures = {self.executor.submit(execute_run, task, self.live): task for task in tasks}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+    def close(self):
+        self.live.stop_all()
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskPool:
+    """Runs as tasks on a Dask distributed cluster; each task runs the same subprocess on its worker.
+
+    Start the workers with as many threads as runs they should hold at once (cores / threads per run).
+    """
+
+    def __init__(self, scheduler: str):
+        try:
+            import distributed
+        except ImportError:
+            raise SceneError(f"--scheduler {scheduler!r} needs Dask distributed, which is not installed; "
+                             "pip install taichi-dem[cluster], or leave out --scheduler to run here") from None
+        self.distributed = distributed
+        try:
+            self.client = distributed.Client(scheduler)
+        except (OSError, TimeoutError) as exc:
+            raise SceneError(f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc}); "
+                             "check the address, or leave out --scheduler to run here") from None
+        self.futures = {}
+
+    def results(self, tasks):
+        """Yield (task, result) as runs finish."""
+        # pure=False: a rerun of the same point must run again, not come from Dask's cache.
+        self.futures = {self.client.submit(execute_run, task, pure=False): task for task in tasks}
+        for future in self.distributed.as_completed(self.futures):
+            yield self.futures[future], future.result()
+
+    def close(self):
+        # Runs already started on a worker finish there; their folders are cleaned on the next start.
+        self.client.cancel(list(self.futures))
+        self.client.close()
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM stops the sweep like Ctrl-C does, so the pool's clean-up runs and stops its runs."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+# ----------------------------------------------------------------------------- results
+
+def grid_cell(value) -> str:
+    return value if isinstance(value, str) else toml_text(value)
+
+
+def result_cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def results_csv(grid_keys, points, results: dict) -> str:
+    """The results table: the finished runs (those in `results`) in grid order."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([*grid_keys, *RESULT_COLUMNS])
+    for point in points:
+        result = results.get(point.run_id)
+        if result is None:
+            continue
+        writer.writerow([*(grid_cell(value) for _, value in point.values), point.run_id, result.status,
+                         *(result_cell(getattr(result, column)) for column in RESULT_COLUMNS[2:])])
+    return buffer.getvalue()
+
+
+class SweepProgress:
+    """One line on stderr over the runs: a bar, runs finished of all, failures, time left."""
+
+    def __init__(self, total: int, known: dict, enabled: bool):
+        self.total = max(total, 1)
+        self.done_at_start = len(known)
+        self.done = len(known)
+        self.failed = sum(result.status != "ok" for result in known.values())
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.draw()
+
+    def advance(self, result: RunResult):
+        self.done += 1
+        self.failed += result.status != "ok"
+        self.draw()
+
+    def draw(self):
+        if not self.enabled:
+            return
+        share = self.done / self.total
+        elapsed = time.perf_counter() - self.start
+        ran = self.done - self.done_at_start
+        left = f", ~{elapsed / ran * (self.total - self.done):.0f} s left" if ran else ""
+        sys.stderr.write(f"\rsweep [{'#' * int(share * 24):<24}] {self.done}/{self.total} runs, "
+                         f"{self.failed} failed, {elapsed:.0f} s{left} ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+# ----------------------------------------------------------------------------- the command
+
+def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threads: int, progress: bool):
+    """Run the grid points not finished yet; returns {run id: RunResult} for every point."""
+    atomic_write_text(out_dir / DEFINITION, json.dumps(definition(sweep, threads), indent=2) + "\n")
+    results, pending = {}, []
+    for point in points:
+        run_dir = (out_dir / RUNS / point.run_id).resolve()
+        if point.run_id in refused:
+            results[point.run_id] = RunResult("failed", error=refused[point.run_id])
+        elif (run_dir / SUMMARY).exists():
+            results[point.run_id] = read_result(run_dir, point.run_id)
+        else:
+            # Started by an interrupted sweep, or failed: its files may be partial, so start afresh.
+            shutil.rmtree(run_dir, ignore_errors=True)
+            pending.append(RunTask(point.run_id, str(sweep.scene), point.overrides, str(run_dir), threads))
+    grid_keys = [key for key, _ in sweep.grid]
+    atomic_write_text(out_dir / RESULTS, results_csv(grid_keys, points, results))
+    bar = SweepProgress(len(points), results, enabled=progress)
+    for task, result in pool.results(pending):
+        results[task.run_id] = result
+        atomic_write_text(out_dir / RESULTS, results_csv(grid_keys, points, results))
+        bar.advance(result)
+    bar.close()
+    return results
+
+
+def _positive(name, value):
+    if value < 1:
+        raise SceneError(f"{name} = {value} must be at least 1")
+    return value
+
+
+def cmd_sweep(args):
+    threads = _positive("--threads-per-run", args.threads_per_run)
+    sweep = load_sweep(args.sweep)
+    points = expand_grid(sweep)
+    refused = refused_points(sweep, points)
+    out_dir = Path(args.out) if args.out else Path("results") / sweep.source.stem
+    check_out_dir(out_dir, definition(sweep, threads))
+    if args.scheduler:
+        pool = DaskPool(args.scheduler)
+    else:
+        default_workers = max(1, (os.cpu_count() or 1) // threads)
+        workers = args.workers if args.workers is not None else default_workers
+        pool = LocalPool(_positive("--workers", workers))
+    with contextlib.closing(pool), sigterm_as_interrupt():
+        results = run_sweep(sweep, points, refused, out_dir, pool, threads=threads, progress=not args.quiet)
+    failed = sum(result.status != "ok" for result in results.values())
+    print(f"{len(points)} runs: {len(points) - failed} ok, {failed} failed; results in {out_dir / RESULTS}")
+    return 0
+
+
+def add_parser(sub):
+    sweep = sub.add_parser("sweep", help="run a scene over a grid of overrides (resumable)",
+                           description=__doc__.splitlines()[0])
+    sweep.add_argument("sweep", metavar="SWEEP.toml")
+    sweep.add_argument("--out", help="output folder (default: results/<sweep stem>); rerun into it to resume")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="runs at once on this machine (default: cores / threads per run)")
+    sweep.add_argument("--threads-per-run", type=int, default=1,
+                       help="CPU threads of each run, fixed so results do not depend on scheduling (default 1)")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on a Dask distributed cluster (pip install taichi-dem[cluster])")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
