@@ -89,7 +89,6 @@ class Sweep:
 
 @dataclass(frozen=True)
 class GridPoint:
-    index: int
     run_id: str
     values: tuple         # (dotted key, value), one per grid key
     overrides: tuple      # `--set` texts: [set] first, then the grid values
@@ -195,7 +194,7 @@ def expand_grid(sweep: Sweep) -> list:
     for index, combination in enumerate(combinations):
         values = tuple(zip(keys, combination))
         overrides = fixed + tuple(f"{key}={toml_text(value)}" for key, value in values)
-        points.append(GridPoint(index, run_id(index, width, overrides), values, overrides))
+        points.append(GridPoint(run_id(index, width, overrides), values, overrides))
     return points
 
 
