@@ -92,6 +92,24 @@ def _first_hit_distance(start, direction, radius, centres, radii):
     return float(np.min(s))
 
 
+def incident_start(impact, bed_centre, bed_positions, bed_radii, floor_z):
+    """Start position and velocity of the incident: aimed at `offset` from the centre of the bed's
+    top face, `angle` degrees from the bed normal, `height` of free travel before first contact."""
+    radius = 0.5 * impact.diameter
+    angle = math.radians(impact.angle)
+    direction = np.array([math.sin(angle), 0.0, -math.cos(angle)])
+    top = float(np.max(bed_positions[:, 2] + bed_radii))
+    aim = np.array([bed_centre[0] + impact.offset[0], bed_centre[1] + impact.offset[1], top])
+    start = aim - direction * (4.0 * radius + (top - floor_z))
+    s_hit = _first_hit_distance(start, direction, radius, bed_positions, bed_radii)
+    if s_hit is None:
+        lo = bed_positions[:, :2].min(axis=0) - bed_centre
+        hi = bed_positions[:, :2].max(axis=0) - bed_centre
+        raise SceneError(f"impact.offset = {list(impact.offset)} misses the bed; aim within "
+                         f"{[float(v) for v in lo]}..{[float(v) for v in hi]} of its centre")
+    return start + direction * (s_hit - impact.height), direction * impact.speed
+
+
 def _sphere_mass(radius, density):
     return 4.0 / 3.0 * math.pi * radius ** 3 * density
 
@@ -128,23 +146,16 @@ def assemble(scene: Scene) -> Assembly:
                     "box_min": [float(v) for v in bed.box_min], "box_max": [float(v) for v in bed.box_max],
                     "periodic": bool(bed.periodic), "params": getattr(bed, "params", {})}
         if scene.impact is not None:
-            imp = scene.impact
-            r = 0.5 * imp.diameter
-            centre = 0.5 * (np.asarray(bed.box_min[:2]) + np.asarray(bed.box_max[:2]))
-            angle = math.radians(imp.angle)
-            direction = np.array([math.sin(angle), 0.0, -math.cos(angle)])
-            aim = np.array([centre[0] + imp.offset[0], centre[1] + imp.offset[1], bed_top])
-            start_point = aim - direction * (4.0 * r + (bed_top - float(bed.box_min[2])))
-            s_hit = _first_hit_distance(start_point, direction, r, bed.positions, bed.radii)
-            if s_hit is None:
-                raise SceneError(f"impact.offset = {list(imp.offset)} misses the bed; aim inside its footprint "
-                                 f"{[float(v) for v in bed.box_min[:2]]}..{[float(v) for v in bed.box_max[:2]]}")
             names["incident"] = len(radii)
-            positions.append(tuple(start_point + direction * (s_hit - imp.height)))
-            velocities.append(tuple(direction * imp.speed))
-            radii.append(r)
+            bed_centre = 0.5 * (np.asarray(bed.box_min[:2]) + np.asarray(bed.box_max[:2]))
+            start, velocity = incident_start(scene.impact, bed_centre, bed.positions, bed.radii,
+                                             float(bed.box_min[2]))
+            positions.append(tuple(start))
+            velocities.append(tuple(velocity))
+            radii.append(0.5 * scene.impact.diameter)
             fixed.append(False)
-            mats.append(index_of[imp.material])
+            mats.append(index_of[scene.impact.material])
+            bed_info["centre"] = [float(c) for c in bed_centre]
     position = np.array(positions, dtype=float).reshape(-1, 3)
     radius = np.array(radii, dtype=float)
     material_index = np.array(mats, dtype=np.int32)

@@ -62,7 +62,7 @@ class Engine:
         self.has_history = cfg.has("plasticity")
         self.has_friction = cfg.has("friction")
         self.contact_tolerance = CONTACT_TOLERANCE[cfg.precision]
-        self.state = ParticleState(cfg.n, real)
+        self.state = ParticleState(cfg.n, real, self.has_friction)
         self.walls = WallSet(walls, wall_material, real)
         self.n_walls = self.walls.n
         self.pairs = PairTable(pair_tables, real)
@@ -72,7 +72,7 @@ class Engine:
         self.history = ContactHistory(cfg.n, cfg.capacity, self.n_walls, real) if self.has_history else None
         self.guard = Guard(cfg.n)
         self.integrator = Integrator(cfg.integrator, self.state, self.neighbours, self.guard,
-                                     cfg.max_step_displacement)
+                                     cfg.max_step_displacement, self.has_friction)
         self.verlet = cfg.integrator == "velocity_verlet"
         self.dt = ti.field(real, ())
         self.damping = ti.field(real, ())         # 1/s, settling only
@@ -116,7 +116,7 @@ class Engine:
             peak = 0.0
             peak_ratio = 0.0
             plastic_ended = 0.0
-            friction_work = 0.0
+            friction = ti.math.vec3(0.0, 0.0, 0.0)
             if ti.static(self.has_contacts):
                 for k in range(self.neighbours.partner_count[i]):
                     j = self.neighbours.partner[i, k]
@@ -128,11 +128,11 @@ class Engine:
                     if overlap > -self.contact_tolerance * reduced_radius:
                         inv_sum = inv_i + self.state.inverse_mass[j]
                         reduced_mass = 1.0 / inv_sum if inv_sum > 0.0 else 0.0
-                        f, overlap_max, work = self.model.force(
+                        f, overlap_max, f_friction = self.model.force(
                             overlap, normal, v_i - self.state.velocity[j], reduced_radius, reduced_mass,
                             mat_i, mat_j, overlap_max, dt)
                         force += f
-                        friction_work += 0.5 * work
+                        friction += f_friction
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / reduced_radius)
@@ -151,10 +151,10 @@ class Engine:
                         overlap_max = self.history.wall_overlap_max[i, w]
                     if overlap > -self.contact_tolerance * r_i:
                         reduced_mass = self.state.mass[i]
-                        f, overlap_max, work = self.model.force(overlap, normal, v_i, r_i, reduced_mass,
-                                                                mat_i, mat_w, overlap_max, dt)
+                        f, overlap_max, f_friction = self.model.force(overlap, normal, v_i, r_i, reduced_mass,
+                                                                      mat_i, mat_w, overlap_max, dt)
                         force += f
-                        friction_work += work
+                        friction += f_friction
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / r_i)
@@ -169,7 +169,7 @@ class Engine:
             if ti.static(self.has_history):
                 self.state.dissipated_plastic[i] += plastic_ended
             if ti.static(self.has_friction):
-                self.state.dissipated_friction[i] += friction_work
+                self.state.friction_force[i] = friction
 
     @ti.func
     def _record_contacts(self, i, contacts, peak, peak_ratio, eval_step):
@@ -291,6 +291,38 @@ class Engine:
             return 0
         self.advance(1)
         return 1
+
+    # ------------------------------------------------------------------ checkpoints
+    def _persistent_fields(self):
+        """Every field whose value carries from one step to the next (scratch fields excluded)."""
+        fields = {f"state.{name}": getattr(self.state, name) for name in self.state.snapshot_fields}
+        for name in ("partner", "partner_count", "position_at_build", "needs_rebuild", "needed_capacity", "builds"):
+            fields[f"neighbours.{name}"] = getattr(self.neighbours, name)
+        if self.history is not None:
+            fields["history.overlap_max"] = self.history.overlap_max
+            fields["history.wall_overlap_max"] = self.history.wall_overlap_max
+        fields.update({"step": self.step, "dt": self.dt, "damping": self.damping, "guard.key": self.guard.key})
+        return fields
+
+    def snapshot(self):
+        return {name: f.to_numpy() for name, f in self._persistent_fields().items()}
+
+    def restore(self, arrays):
+        for name, f in self._persistent_fields().items():
+            f.from_numpy(np.ascontiguousarray(arrays[name]))
+
+    @ti.kernel
+    def begin_run(self):
+        """t = 0 after settling: zero the step count and every per-run diagnostic."""
+        for i in range(self.n):
+            self.state.position_initial[i] = self.state.position[i]
+            self.state.max_overlap[i] = 0.0
+            self.state.max_overlap_ratio[i] = 0.0
+            self.state.first_contact_step[i] = -1
+            self.state.last_contact_end_step[i] = -1
+            self.state.dissipated_plastic[i] = 0.0
+            self.state.dissipated_friction[i] = 0.0
+        self.step[None] = 0
 
     # ------------------------------------------------------------------ diagnostics
     @ti.kernel

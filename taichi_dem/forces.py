@@ -30,11 +30,7 @@ class ContactModel:
     @ti.func
     def force(self, overlap, normal, relative_velocity, reduced_radius, reduced_mass, mat_a, mat_b,
               overlap_max, dt):
-        """Force on the first body, its updated overlap_max, and the friction work of this step (J).
-
-        The friction work is what the step's impulse J = F_t dt removes from the relative sliding
-        of an isolated pair: |J| |v_t| - |J|^2 / (2 m*). It is exact when the capped impulse stops
-        the sliding (1/2 m* v_t^2), where |F_t| |v_t| dt would count twice that."""
+        """Force on the first body, its updated overlap_max, and the friction part of that force."""
         effective_modulus = self.pairs.effective_modulus[mat_a, mat_b]
         compression = ti.max(overlap, 0.0)
         repulsive = 0.0
@@ -48,15 +44,12 @@ class ContactModel:
         if ti.static(self.has_adhesion):
             pulloff = adhesion_pulloff_force(reduced_radius, self.pairs.surface_energy[mat_a, mat_b])
         force = -(repulsive - pulloff) * normal
-        friction_work = 0.0
+        tangential = ti.math.vec3(0.0, 0.0, 0.0)
         if ti.static(self.has_friction):
             tangential = friction_coulomb_force(relative_velocity, normal, self.pairs.friction[mat_a, mat_b],
                                                 repulsive + pulloff, reduced_mass, dt)
             force += tangential
-            if reduced_mass > 0.0:          # two fixed bodies do no work on each other
-                impulse = tangential * dt
-                friction_work = -impulse.dot(relative_velocity) - 0.5 * impulse.dot(impulse) / reduced_mass
-        return force, overlap_max, friction_work
+        return force, overlap_max, tangential
 
     @ti.func
     def energy(self, overlap, reduced_radius, mat_a, mat_b, overlap_max):

@@ -7,7 +7,9 @@
 - `velocity_verlet`: v_{n+1/2} = v_n + a_n dt/2, x_{n+1} = x_n + v_{n+1/2} dt,
   v_{n+1} = v_{n+1/2} + a_{n+1} dt/2; velocity-dependent forces (friction) see v_{n+1/2}.
 
-`before_force` runs before the force evaluation, `after_force` after it. Moves are checked here:
+`before_force` runs before the force evaluation, `after_force` after it. Friction's share of each
+velocity update is booked as dissipated work, -F_friction . (v_before + v_after)/2 h for a kick of
+length h: the exact kinetic energy that part of the force removes in the integrator's own terms. Moves are checked here:
 a non-finite position or a move above `max_step_displacement` x radius trips the guard, and a
 move beyond half the skin marks the neighbour lists for a rebuild. `damping` (1/s) is a
 numerical drag used only while a bed settles before t = 0; during a run it is exactly 0.
@@ -25,7 +27,8 @@ TRIP_NAMES = {TRIP_NONFINITE: "position", TRIP_OVERLAP: "overlap_ratio",
 
 @ti.data_oriented
 class Integrator:
-    def __init__(self, scheme, state, neighbours, guard, max_step_displacement):
+    def __init__(self, scheme, state, neighbours, guard, max_step_displacement, has_friction):
+        self.has_friction = has_friction
         self.scheme = scheme
         self.state = state
         self.neighbours = neighbours
@@ -45,13 +48,20 @@ class Integrator:
         self.neighbours.mark_if_moved(i, x)
 
     @ti.func
+    def _book_friction(self, i, v_before, v_after, h):
+        if ti.static(self.has_friction):
+            self.state.dissipated_friction[i] -= 0.5 * h * self.state.friction_force[i].dot(v_before + v_after)
+
+    @ti.func
     def before_force(self, dt, damping, step):
         if ti.static(self.scheme == "velocity_verlet"):
             for i in range(self.state.n):
                 inverse_mass = self.state.inverse_mass[i]
                 if inverse_mass > 0.0:
-                    v = self.state.velocity[i] + 0.5 * dt * inverse_mass * self.state.force[i]
+                    v_old = self.state.velocity[i]
+                    v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
                     self.state.velocity[i] = v
+                    self._book_friction(i, v_old, v, 0.5 * dt)
                     self._drift(i, v, dt, step)
 
     @ti.func
@@ -62,9 +72,11 @@ class Integrator:
                 v_old = self.state.velocity[i]
                 if ti.static(self.scheme == "velocity_verlet"):
                     v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
+                    self._book_friction(i, v_old, v, 0.5 * dt)
                     self.state.velocity[i] = v - damping * dt * v
                 else:
                     v = v_old + dt * inverse_mass * self.state.force[i]
+                    self._book_friction(i, v_old, v, dt)
                     v -= damping * dt * v
                     self.state.velocity[i] = v
                     self._drift(i, v_old if ti.static(self.scheme == "explicit_euler") else v, dt, step)

@@ -1,29 +1,32 @@
-"""A simulation run from a scene: assembly, time step, engine, the stepping loop and its summary.
+"""A simulation run from a scene: assembly, time step, settling, the stepping loop and its summary.
 
-    scene = taichi_dem.load_scene("cases/binary.toml")
+    scene = taichi_dem.load_scene("cases/paper_lattice_v0.6.toml")
     sim = taichi_dem.Simulation(scene)
-    summary = sim.run(out_dir="results/binary")
+    summary = sim.run(out_dir="results/paper_lattice_v0.6")
 
-The host loop advances in chunks (serial mode: one kernel launch per chunk) and between chunks
-collects tracked-particle samples, checks the guards and the energy, and reports progress.
+The host loop advances in chunks (serial mode: one kernel launch per chunk); between chunks it
+collects tracked-particle samples, checks the guards and the energy, counts ejections, writes
+frames and checkpoints, and reports progress. A bed is settled before t = 0 (see `settle`).
 """
 
 import math
-import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from . import runtime
-from .assembly import assemble
-from .errors import GuardTrip
+from . import checkpoint, runtime
+from .assembly import assemble, incident_start
+from .errors import GuardTrip, SceneError
 from .grid import capacity_bound, grid_geometry
 from .integrate import TRIP_CAPACITY, TRIP_NAMES
+from .outcome import EjectionCounter
 from .pairs import mix
 from .progress import Progress
-from .timestep import choose_dt, critical_times
+from .timestep import AUTO_FRACTION, choose_dt, critical_times
 
 SERIAL_BELOW = 5000          # particles: below this, all loops serial and many steps per launch
+SETTLE_DAMPING_RAYLEIGH = 0.1   # default settling drag: 0.1 / t_R (1/s)
 
 
 def _energy_total(parts):
@@ -35,7 +38,8 @@ def _dissipated(parts):
 
 
 class Simulation:
-    def __init__(self, scene, *, threads=None, progress=False, arch="cpu"):
+    def __init__(self, scene, *, threads=None, progress=False, arch="cpu", resume=None):
+        """`resume`: (arrays, meta) from checkpoint.load, to continue a checkpointed run."""
         from .engine import Engine, EngineConfig
 
         self.wall_start = time.perf_counter()
@@ -57,13 +61,15 @@ class Simulation:
         cell_size, origin, dims = grid_geometry(asm.position, asm.radius, skin)
         serial = sim.execution == "serial" or (sim.execution == "auto" and asm.n < SERIAL_BELOW)
         self.tracked_names = list(asm.names)
-        track_every = scene.output.track_every
+        out = scene.output
+        # chunk ends must land on every frame and checkpoint step
+        self.chunk = math.gcd(scene.guards.check_every, out.frames_every, out.checkpoint_every)
         cfg = EngineConfig(
             n=asm.n, effects=frozenset(sim.effects), integrator=sim.integrator, precision=sim.precision,
             serial=serial, capacity=capacity, skin=skin, cell_size=cell_size, grid_origin=origin, grid_dims=dims,
             gravity=tuple(sim.gravity), max_overlap_ratio=scene.guards.max_overlap_ratio,
             max_step_displacement=scene.guards.max_step_displacement, n_tracked=len(self.tracked_names),
-            track_every=track_every)
+            track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)))
         self.cfg = cfg
         engine = Engine(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects))
         engine.state.load(asm.position, asm.velocity, asm.radius, asm.mass, asm.fixed, asm.material_index)
@@ -74,8 +80,113 @@ class Simulation:
         engine.start()
         self.engine = engine
         self.track_rows = []
-        self.energy_initial = engine.energy()
-        self._record_tracks_at_start()
+        self.frames = None
+        self.settle_report = None
+        self.counter = self._ejection_counter()
+        if resume is not None:
+            self._restore(*resume)
+        else:
+            if self._wants_settling():
+                self.settle()
+            self.energy_initial = engine.energy()
+            self._record_tracks_at_start()
+
+    # ------------------------------------------------------------------ settling
+    def _wants_settling(self):
+        bed = self.scene.bed
+        if bed is None:
+            return False
+        if bed.settle is not None:
+            return bed.settle
+        return bool({"gravity", "adhesion"} & set(self.scene.simulation.effects))
+
+    def settle(self):
+        """Bring the bed to rest before t = 0: the scene's effects plus a numerical drag.
+
+        The incident is held still meanwhile, then re-aimed at the settled bed. Settling runs at
+        the automatic dt (whatever the scene's dt), and none of it counts in the run's steps,
+        time or energy."""
+        engine, asm, bed = self.engine, self.assembly, self.scene.bed
+        start = time.perf_counter()
+        settle_dt = AUTO_FRACTION * min(self.t_rayleigh, self.t_contact)
+        damping = bed.settle_damping or SETTLE_DAMPING_RAYLEIGH / self.t_rayleigh
+        incident = asm.names.get("incident")
+        if incident is not None:
+            engine.state.inverse_mass[incident] = 0.0
+            engine.state.velocity[incident] = (0.0, 0.0, 0.0)
+        engine.dt[None] = settle_dt
+        engine.damping[None] = damping
+        max_steps = int(math.ceil(bed.settle_max_time / settle_dt))
+        chunk = max(1, min(self.chunk, max_steps))
+        bed_ids = asm.bed_indices
+        speed = math.inf
+        bar = Progress("settle", max_steps, settle_dt, enabled=self.progress)
+        while engine.step[None] < max_steps:
+            engine.advance(chunk)
+            engine.take_track_samples()
+            self._check_guards()
+            speed = float(np.max(np.linalg.norm(engine.state.velocity.to_numpy()[bed_ids], axis=1)))
+            bar.update(engine.step[None])
+            if speed < bed.settle_quiet_speed:
+                break
+        bar.close(engine.step[None])
+        steps = int(engine.step[None])
+        quiet = speed < bed.settle_quiet_speed
+        if not quiet:
+            self.warnings.append(f"the bed did not come to rest within bed.settle_max_time = {bed.settle_max_time} s "
+                                 f"(largest speed {speed:.3g} m/s > bed.settle_quiet_speed = {bed.settle_quiet_speed}); "
+                                 f"raise bed.settle_max_time")
+        positions = engine.state.position.to_numpy()[bed_ids]
+        radii = asm.radius[bed_ids]
+        self.settle_report = {"steps": steps, "time": steps * settle_dt, "dt": settle_dt, "damping": damping,
+                              "quiet_speed": bed.settle_quiet_speed, "max_speed": speed, "quiet": quiet,
+                              "top_before": asm.bed_top, "top_after": float(np.max(positions[:, 2] + radii)),
+                              "wall_time_s": time.perf_counter() - start}
+        self.settle_report.update(self._settled_porosity(positions, radii))
+        asm.bed_top = self.settle_report["top_after"]
+        engine.dt[None] = self.dt
+        engine.damping[None] = 0.0
+        if incident is not None:
+            centre = asm.bed_info["centre"]
+            position, velocity = incident_start(self.scene.impact, centre, positions, radii,
+                                                asm.bed_info["box_min"][2])
+            engine.state.position[incident] = position
+            engine.state.velocity[incident] = velocity
+            engine.state.inverse_mass[incident] = 1.0 / asm.mass[incident]
+        engine.begin_run()
+        engine.start()
+        self.counter = self._ejection_counter()
+
+    def _settled_porosity(self, positions, radii):
+        import packing
+
+        info = self.assembly.bed_info
+        try:
+            bed = packing.Bed(positions=positions, radii=radii, box_min=np.array(info["box_min"]),
+                              box_max=np.array(info["box_max"]), periodic=info["periodic"])
+            m = packing.metrics(bed)
+        except (packing.PackingError, ValueError) as exc:
+            return {"porosity_error": str(exc)}
+        return {"bulk_porosity_before": (info.get("params") or {}).get("achieved", {}).get("bulk_porosity"),
+                "bulk_porosity_after": m.get("bulk_porosity"), "global_porosity_after": m.get("global_porosity")}
+
+    # ------------------------------------------------------------------ outcome
+    def _ejection_counter(self):
+        incident = self.assembly.names.get("incident")
+        if incident is None or self.assembly.bed_top is None:
+            return None
+        return EjectionCounter(self.assembly.bed_top, incident, self.scene.impact.speed,
+                               self.scene.simulation.gravity if "gravity" in self.scene.simulation.effects
+                               else (0.0, 0.0, 0.0), self.assembly.names, self.assembly.mass)
+
+    def _update_outcome(self):
+        if self.counter is None:
+            return False
+        st = self.engine.state
+        incident = self.counter.incident
+        touched = int(st.first_contact_step[incident]) >= 0
+        return self.counter.update(self.steps_done * self.dt, st.position.to_numpy(), st.velocity.to_numpy(),
+                                   self.assembly.radius, self.assembly.mass, st.n_contacts.to_numpy(), touched)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -93,8 +204,7 @@ class Simulation:
             self.track_rows.append((0.0, name, *map(float, pos[i]), *map(float, vel[i]), int(nc[i]), float(mo[i])))
 
     def _collect_tracks(self):
-        samples = self.engine.take_track_samples()
-        for sample in samples:
+        for sample in self.engine.take_track_samples():
             for t, name in enumerate(self.tracked_names):
                 row = sample[t]
                 self.track_rows.append((float(row[0]) * self.dt, name, *map(float, row[1:7]), int(row[7]),
@@ -105,14 +215,14 @@ class Simulation:
         return e["kinetic"] + abs(e["elastic"]) + abs(e["adhesion"])
 
     def energy_drift(self, parts):
-        """(E + dissipated - E_0) / (KE_0 + |elastic_0| + |adhesion_0|)."""
+        """(E + dissipated - E_0 - dissipated_0) / (KE_0 + |elastic_0| + |adhesion_0|)."""
         scale = self.energy_scale()
         change = _energy_total(parts) + _dissipated(parts) - _energy_total(self.energy_initial) \
             - _dissipated(self.energy_initial)
         return change / scale if scale > 0.0 else 0.0
 
     def suggested_dt(self):
-        return min(0.5 * self.dt, 0.05 * min(self.t_rayleigh, self.t_contact))
+        return min(0.5 * self.dt, AUTO_FRACTION * min(self.t_rayleigh, self.t_contact))
 
     def _check_guards(self):
         trip = self.engine.guard.decode()
@@ -121,68 +231,118 @@ class Simulation:
         step, particle, code = trip
         if code == TRIP_CAPACITY:
             needed = int(self.engine.neighbours.needed_capacity[None])
-            message = (f"neighbour rows overflowed at step {step}: a particle needs {needed} slots, capacity is "
-                       f"{self.cfg.capacity}; set simulation.neighbour_capacity = {int(needed * 1.25) + 1}")
-            raise GuardTrip(message, step=step, particle=-1, quantity="neighbour_capacity",
-                            suggested_dt=self.dt)
+            raise GuardTrip(f"neighbour rows overflowed at step {step}: a particle needs {needed} slots, capacity is "
+                            f"{self.cfg.capacity}; set simulation.neighbour_capacity = {int(needed * 1.25) + 1}",
+                            step=step, particle=-1, quantity="neighbour_capacity", suggested_dt=self.dt)
         quantity = TRIP_NAMES[code]
+        guards = self.scene.guards
         detail = {
             "position": "position became NaN/Inf",
-            "overlap_ratio": f"overlap exceeded guards.max_overlap_ratio = {self.scene.guards.max_overlap_ratio} R*",
-            "step_displacement": f"moved more than guards.max_step_displacement = "
-                                 f"{self.scene.guards.max_step_displacement} x its radius in one step",
+            "overlap_ratio": f"overlap exceeded guards.max_overlap_ratio = {guards.max_overlap_ratio} R*",
+            "step_displacement": f"moved more than guards.max_step_displacement = {guards.max_step_displacement} "
+                                 f"x its radius in one step",
         }[quantity]
-        raise GuardTrip(f"guard tripped at step {step} (t = {step * self.dt:.4g} s): particle {particle} "
-                        f"{detail}; reduce simulation.dt to {self.suggested_dt():.3g} s or below",
+        raise GuardTrip(f"guard tripped at step {step} (t = {step * self.dt:.4g} s): particle {particle} {detail}; "
+                        f"reduce simulation.dt to {self.suggested_dt():.3g} s or below",
                         step=step, particle=particle, quantity=quantity, suggested_dt=self.suggested_dt())
 
     def _check_energy(self):
-        parts = self.engine.energy()
-        drift = self.energy_drift(parts)
+        drift = self.energy_drift(self.engine.energy())
         limit = self.scene.guards.energy_rise
         if drift > limit:
             raise GuardTrip(f"guard tripped at step {self.steps_done} (t = {self.steps_done * self.dt:.4g} s): "
                             f"total energy rose by {drift:.3g} of its initial scale, above guards.energy_rise = "
                             f"{limit}; reduce simulation.dt to {self.suggested_dt():.3g} s or use velocity_verlet",
                             step=self.steps_done, particle=-1, quantity="energy", suggested_dt=self.suggested_dt())
-        return parts
+
+    # ------------------------------------------------------------------ frames and checkpoints
+    def _frame_mesh(self):
+        from .frames import frame_mesh
+
+        st = self.engine.state
+        ejected = np.zeros(self.assembly.n, dtype=np.int32)
+        if self.counter is not None:
+            ejected[list(self.counter.ejected)] = 1
+        return frame_mesh(st.position.to_numpy(), self.assembly.radius, st.velocity.to_numpy(),
+                          st.force.to_numpy(), st.n_contacts.to_numpy(), ejected)
+
+    def write_frame(self):
+        if self.frames is not None:
+            self.frames.write(self.steps_done * self.dt, self._frame_mesh(), self.steps_done)
+
+    def write_checkpoint(self, out_dir):
+        meta = {"format": checkpoint.FORMAT, "scene_raw": self.scene.raw, "scene_source": self.scene.source,
+                "scene_stem": self.scene.stem, "scene_base_dir": self.scene.base_dir, "threads": self.threads,
+                "track_rows": self.track_rows, "energy_initial": self.energy_initial, "warnings": self.warnings,
+                "settle": self.settle_report, "bed_top": self.assembly.bed_top,
+                "outcome": self.counter.state() if self.counter is not None else None,
+                "frames": self.frames.state() if self.frames is not None else None}
+        checkpoint.save(Path(out_dir) / checkpoint.CHECKPOINT_NAME, self.engine.snapshot(), meta)
+
+    def _restore(self, arrays, meta):
+        self.engine.restore(arrays)
+        self.track_rows = [tuple(r) for r in meta["track_rows"]]
+        self.energy_initial = meta["energy_initial"]
+        self.warnings = list(meta["warnings"])
+        self.settle_report = meta["settle"]
+        self.assembly.bed_top = meta["bed_top"]
+        self.counter = self._ejection_counter()
+        if self.counter is not None and meta["outcome"] is not None:
+            self.counter.restore(meta["outcome"])
+        self._frames_state = meta["frames"]
 
     # ------------------------------------------------------------------ stepping
-    def advance(self, n_steps, *, on_chunk=None, label="run"):
-        """Advance n_steps, checking guards between chunks. `on_chunk()` may return True to stop."""
-        engine = self.engine
-        chunk = min(self.scene.guards.check_every, self.cfg.track_buffer * self.cfg.track_every)
+    def advance(self, n_steps, out_dir=None):
+        """Advance up to n_steps; stops early once the outcome is decided (stop_when_decided)."""
+        engine, out = self.engine, self.scene.output
         target = self.steps_done + n_steps
-        bar = Progress(label, n_steps, self.dt, enabled=self.progress)
+        bar = Progress("run", n_steps, self.dt, enabled=self.progress)
         first = self.steps_done
+        stop = self.scene.simulation.stop_when_decided
         while self.steps_done < target:
-            engine.advance(min(chunk, target - self.steps_done))
+            step = self.steps_done
+            to_boundary = self.chunk - step % self.chunk
+            engine.advance(min(to_boundary, target - step))
             self._collect_tracks()
             self._check_guards()
             self._check_energy()
-            bar.update(self.steps_done - first)
-            if on_chunk is not None and on_chunk():
+            decided = self._update_outcome()
+            step = self.steps_done
+            if out_dir is not None:
+                if out.frames_every and step % out.frames_every == 0:
+                    self.write_frame()
+                if out.checkpoint_every and step % out.checkpoint_every == 0:
+                    self.write_checkpoint(out_dir)
+            bar.update(step - first)
+            if decided and stop:
                 break
         bar.close(self.steps_done - first)
 
     def run(self, out_dir=None):
-        """Run to end_time; returns the summary (and writes it with tracks.csv into out_dir)."""
+        """Run to end_time (or until decided); returns the summary, also written into out_dir."""
+        from .frames import FrameWriter
         from .output import write_summary, write_tracks
 
-        warm_steps = self.engine.warm_up()
+        if out_dir is not None and self.scene.output.frames_every:
+            self.frames = FrameWriter(out_dir)
+            self.frames.restore(getattr(self, "_frames_state", None) or [])
+            if self.steps_done == 0:
+                self.write_frame()
+        self.engine.warm_up()
         self._collect_tracks()
+        self.timed_from_step = self.steps_done
         step_start = time.perf_counter()
-        self.timed_from_step = warm_steps
         try:
-            self.advance(self.n_steps - self.steps_done)
+            self.advance(self.n_steps - self.steps_done, out_dir)
         except GuardTrip as trip:
             summary = self.summary(time.perf_counter() - step_start, status="tripped", trip=trip)
             if out_dir is not None:
+                self.write_frame()
+                self.write_checkpoint(out_dir)
                 write_tracks(out_dir, self.track_rows)
                 write_summary(out_dir, summary)
             raise
-        step_time = time.perf_counter() - step_start
-        summary = self.summary(step_time)
+        summary = self.summary(time.perf_counter() - step_start)
         if out_dir is not None:
             write_tracks(out_dir, self.track_rows)
             write_summary(out_dir, summary)
@@ -213,7 +373,8 @@ class Simulation:
         sim = self.scene.simulation
         parts = self.engine.energy()
         steps = self.steps_done
-        ratio = float(np.max(self.engine.state.max_overlap_ratio.to_numpy())) if self.assembly.n else 0.0
+        timed_steps = steps - getattr(self, "timed_from_step", 0)
+        ratio = float(np.max(self.engine.state.max_overlap_ratio.to_numpy()))
         if ratio > self.scene.guards.warn_overlap_ratio:
             self.warnings.append(f"largest overlap reached {ratio:.3g} R*, above guards.warn_overlap_ratio = "
                                  f"{self.scene.guards.warn_overlap_ratio}: the contact laws are outside their range")
@@ -229,8 +390,7 @@ class Simulation:
             "simulated_time": steps * self.dt,
             "wall_time_s": time.perf_counter() - self.wall_start,
             "step_time_s": step_time,
-            "particle_steps_per_s": self.assembly.n * (steps - getattr(self, "timed_from_step", 0)) / step_time
-            if step_time > 0 else None,
+            "particle_steps_per_s": self.assembly.n * timed_steps / step_time if step_time > 0 else None,
             "integrator": sim.integrator,
             "precision": sim.precision,
             "effects": list(sim.effects),
@@ -242,7 +402,7 @@ class Simulation:
             "energy": {
                 "initial": _energy_total(self.energy_initial),
                 "final": _energy_total(parts),
-                "dissipated": _dissipated(parts),
+                "dissipated": _dissipated(parts) - _dissipated(self.energy_initial),
                 "drift": self.energy_drift(parts),
                 "scale": self.energy_scale(),
                 "parts_initial": self.energy_initial,
@@ -251,10 +411,31 @@ class Simulation:
             "tracked": self.tracked_summary(),
             "warnings": self.warnings,
         }
+        if self.settle_report is not None:
+            summary["settle"] = self.settle_report
+        if self.assembly.bed_info:
+            summary["bed"] = {k: v for k, v in self.assembly.bed_info.items() if k != "params"}
+        if self.counter is not None:
+            summary["outcome"] = self.counter.summary()
         if trip is not None:
             summary["trip"] = {"message": str(trip), "step": trip.step, "particle": trip.particle,
                                "quantity": trip.quantity, "suggested_dt": trip.suggested_dt}
         return summary
+
+
+def resume_run(out_dir, *, threads=None, progress=False, arch="cpu"):
+    """Continue a checkpointed run in out_dir to its end; returns the summary."""
+    from .scene import scene_from_dict
+
+    arrays, meta = checkpoint.load(out_dir)
+    scene = scene_from_dict(meta["scene_raw"], source=meta["scene_source"], stem=meta["scene_stem"],
+                            base_dir=meta["scene_base_dir"])
+    if threads is not None and meta["threads"] is not None and threads != meta["threads"]:
+        raise SceneError(f"--threads {threads} differs from the checkpoint's {meta['threads']}; "
+                         f"resume with --threads {meta['threads']} for an identical result")
+    sim = Simulation(scene, threads=threads if threads is not None else meta["threads"], progress=progress,
+                     arch=arch, resume=(arrays, meta))
+    return sim, sim.run(out_dir)
 
 
 def run_scene(scene, out_dir=None, **kwargs):

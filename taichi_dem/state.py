@@ -11,7 +11,7 @@ import taichi as ti
 
 @ti.data_oriented
 class ParticleState:
-    def __init__(self, n, real):
+    def __init__(self, n, real, has_friction=False):
         self.n = n
         vec3 = ti.types.vector(3, real)
         self.position = ti.Vector.field(3, real, n)            # m
@@ -29,7 +29,9 @@ class ParticleState:
         self.first_contact_step = ti.field(ti.i32, n)          # step of the first contact, -1 if none yet
         self.last_contact_end_step = ti.field(ti.i32, n)       # step its last contact ended, -1 if none yet
         self.dissipated_plastic = ti.field(real, n)            # J, ended contacts (half of each pair)
-        self.dissipated_friction = ti.field(real, n)           # J, half of each pair contact, all of a wall's
+        self.dissipated_friction = ti.field(real, n)           # J, work friction took from this particle
+        if has_friction:
+            self.friction_force = ti.Vector.field(3, real, n)  # N, friction part of `force`
         self.energy = ti.Vector.field(5, real, n)              # J: kinetic, elastic, adhesion, gravity, plastic(active)
         self._vec3 = vec3
 
@@ -45,15 +47,10 @@ class ParticleState:
         self.first_contact_step.fill(-1)
         self.last_contact_end_step.fill(-1)
 
-    # host-side views -------------------------------------------------------------
-    def snapshot(self):
-        """All per-particle arrays as numpy (for checkpoints and output)."""
-        return {name: getattr(self, name).to_numpy() for name in self.SNAPSHOT_FIELDS}
-
-    def restore(self, arrays):
-        for name in self.SNAPSHOT_FIELDS:
-            getattr(self, name).from_numpy(np.ascontiguousarray(arrays[name]))
-
-    SNAPSHOT_FIELDS = ("position", "velocity", "force", "position_initial", "radius", "mass", "inverse_mass",
-                       "material", "n_contacts", "max_overlap", "max_overlap_ratio", "first_contact_step",
-                       "last_contact_end_step", "dissipated_plastic", "dissipated_friction")
+    # fields a checkpoint must carry (friction_force only exists with friction)
+    @property
+    def snapshot_fields(self):
+        names = ("position", "velocity", "force", "position_initial", "radius", "mass", "inverse_mass", "material",
+                 "n_contacts", "max_overlap", "max_overlap_ratio", "first_contact_step", "last_contact_end_step",
+                 "dissipated_plastic", "dissipated_friction", "friction_force")
+        return tuple(name for name in names if hasattr(self, name))
