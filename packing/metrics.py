@@ -88,11 +88,11 @@ def porosity_profile(bed, bin_width=None):
     return 0.5 * (edges[:-1] + edges[1:]), 1.0 - solid / (area * bin_width)
 
 
-def metrics(bed, contact_tolerance=1e-9, profile_bin_width=None):
+def metrics(bed, contact_tolerance=1e-9, profile_bin_width=None, bulk_margin=BULK_MARGIN_DIAMETERS):
     """A JSON-serialisable dictionary describing ``bed`` (see the module docstring)."""
     diameters = bed.diameters
-    low, high = bulk_region(bed)
-    solid_fraction = bulk_solid_fraction(bed)
+    low, high = bulk_region(bed, bulk_margin)
+    solid_fraction = bulk_solid_fraction(bed, bulk_margin)
     i, j, overlap = contact_pairs(bed, contact_tolerance)
     smaller_diameter = 2.0 * np.minimum(bed.radii[i], bed.radii[j])
     overlap_ratio = float(np.max(overlap / smaller_diameter, initial=0.0))
@@ -101,7 +101,7 @@ def metrics(bed, contact_tolerance=1e-9, profile_bin_width=None):
     return {
         "n": bed.n,
         "bulk_porosity": None if solid_fraction is None else 1.0 - solid_fraction,
-        "bulk_region": {"low": low.tolist(), "high": high.tolist(), "margin_mean_diameters": BULK_MARGIN_DIAMETERS},
+        "bulk_region": {"low": low.tolist(), "high": high.tolist(), "margin_mean_diameters": float(bulk_margin)},
         "porosity_method": "exact sphere-box volumes (Gauss-Legendre in z for lateral cuts, ~1e-9 relative)",
         "global_porosity": float(1.0 - np.sum(sphere_volume(bed.radii)) / container_volume),
         "porosity_profile": {"z": z_centres.tolist(), "porosity": slab_porosity.tolist()},

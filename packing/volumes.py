@@ -16,8 +16,8 @@ angle theta (z - z_c = R sin theta), which removes the square-root ends of
 rho(z), piecewise (with a smoothing map) between the angles where the disk radius equals the
 distance to a rectangle side or corner (where the area has kinks).  The
 result agrees with exact caps, half, quarter and eighth spheres to about
-1e-9 relative (tests).  Only spheres that cross a lateral face of the box
-take this path; all others are exact.
+1e-9 relative (tests).  Only spheres cut along two or three axes (near an
+edge or corner of the box) take this path; all others are exact.
 """
 
 import numpy as np
@@ -86,14 +86,20 @@ def sphere_box_volume(positions, radii, box_low, box_high):
     radii = np.asarray(radii, dtype=np.float64)
     box_low = np.asarray(box_low, dtype=np.float64)
     box_high = np.asarray(box_high, dtype=np.float64)
-    volume = sphere_slab_volume(positions[:, 2], radii, box_low[2], box_high[2])
-    low_gap = positions[:, :2] - box_low[:2]
-    high_gap = box_high[:2] - positions[:, :2]
-    outside = np.any((low_gap < -radii[:, None]) | (high_gap < -radii[:, None]), axis=1)
-    crossing = ~outside & np.any((low_gap < radii[:, None]) | (high_gap < radii[:, None]), axis=1)
+    low_gap = positions - box_low
+    high_gap = box_high - positions
+    outside = np.any((low_gap <= -radii[:, None]) | (high_gap <= -radii[:, None]), axis=1)
+    cut = (low_gap < radii[:, None]) | (high_gap < radii[:, None])
+    cut_axes = np.sum(cut, axis=1)
+    volume = sphere_volume(radii)
+    # Cut along one axis only: the exact slab formula along that axis.
+    for axis in range(3):
+        single = ~outside & (cut_axes == 1) & cut[:, axis]
+        volume[single] = sphere_slab_volume(positions[single, axis], radii[single], box_low[axis], box_high[axis])
     volume[outside] = 0.0
-    if np.any(crossing):
-        volume[crossing] = _crossing_volume(positions[crossing], radii[crossing], box_low, box_high)
+    edge = ~outside & (cut_axes > 1)
+    if np.any(edge):
+        volume[edge] = _crossing_volume(positions[edge], radii[edge], box_low, box_high)
     return volume
 
 
