@@ -177,6 +177,9 @@ def measure(scene, impact, summary):
         restitution = outcome_incident.get("restitution",
                                            rebound_speed / initial_speed if initial_speed > 0.0 else None)
     stuck = outcome_incident.get("stuck", track.get("n_contacts", 0) > 0)
+    if track.get("first_contact_time") is None and not outcome:
+        # Never touched (e.g. f32 cannot add v dt to the position at tiny dt): no rebound to measure.
+        rebound_speed = restitution = stuck = None
     return {
         "rebound_speed": None if stuck else rebound_speed,
         "restitution": None if stuck else restitution,
@@ -286,7 +289,7 @@ def _fmt_error(value):
 
 def _outcome(row):
     if row["stuck"] is None:
-        return "-"
+        return "no contact" if row["max_overlap"] == 0.0 else "-"
     return "stuck" if row["stuck"] else "rebound"
 
 
