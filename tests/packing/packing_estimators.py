@@ -5,7 +5,7 @@ A plain module, not a conftest, so its name cannot clash with other test directo
 import numpy as np
 from scipy.spatial import cKDTree
 
-NEAREST_CENTRES_CHECKED = 16
+NEAREST_CENTRES_CHECKED = 8
 
 
 def monte_carlo_solid_fraction(positions, radii, low, high, n_points, rng, period_xy=None, box_min_xy=None):
