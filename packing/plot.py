@@ -58,7 +58,7 @@ def plot_bed(bed, path, distribution=None):
     profile.set_xlim(0.0, 1.0)
     profile.set_xlabel("porosity")
     profile.set_ylabel("z [um]")
-    profile.legend(loc="upper right")
+    profile.legend(loc="center right")
 
     order = np.argsort(bed.positions[:, 1])
     points = view.scatter(

@@ -54,7 +54,7 @@ import numpy as np
 
 from packing.bed import Bed
 from packing.distributions import LogNormal
-from packing.errors import PackingError, require_count, require_in_range, require_positive
+from packing.errors import PackingError, require_count, require_in_range, require_non_negative, require_positive
 from packing.metrics import bulk_solid_fraction, metrics
 from packing.neighbours import PairFinder
 from packing.volumes import sphere_volume
@@ -267,10 +267,10 @@ def _initial_height(solid_volume, footprint, solid_fraction, periodic):
     return solid_volume / (solid_fraction * lateral[0] * lateral[1]) + 2.0 * WALL_DEPLETION_DIAMETERS
 
 
-def _require_room(name, value, extent_diameters, needed_diameters, hint):
+def _require_room(name, value, direction, extent_diameters, needed_diameters, hint):
     if extent_diameters < needed_diameters:
         raise PackingError(
-            f"{name} = {value!r} gives a bed {extent_diameters:.2f} mean diameters across; "
+            f"{name} = {value!r} gives a bed {extent_diameters:.2f} mean diameters {direction}; "
             f"it needs >= {needed_diameters:.2f} ({hint})"
         )
 
@@ -304,9 +304,14 @@ def random_bed(
     porosity = require_in_range("porosity", porosity, low, high, context="random_bed")
     max_overlap = _require_fraction("max_overlap", max_overlap, 0.05)
     tolerance = _require_fraction("tolerance", tolerance, 0.05)
-    bulk_margin = float(bulk_margin) if bulk_margin == 0 else require_positive("bulk_margin", bulk_margin, "mean diameters")
+    bulk_margin = require_non_negative("bulk_margin", bulk_margin, unit="mean diameters")
     if distribution is None:
         distribution = LogNormal.from_mean_std(mean=55e-6, std=6e-6)
+    if not all(hasattr(distribution, method) for method in ("sample", "cdf", "moment", "describe")):
+        raise PackingError(
+            f"distribution = {distribution!r} is not a size distribution; "
+            "give LogNormal, Monodisperse or TableDistribution (or distribution_from_name)"
+        )
     seed = _require_seed(seed)
     periodic = bool(periodic)
     if footprint is not None:
@@ -335,44 +340,18 @@ def random_bed(
 
     bulk_thickness = 2.0 * bulk_margin + 1.0
     largest = 2.0 * float(np.max(radii))
+    # Periodic: one image per pair needs a period of twice the neighbour cutoff.
     lateral_needed = max(largest, 2.0 * (largest + VERLET_SKIN_DIAMETERS) if periodic else bulk_thickness)
-    if periodic:
-        lateral_needed = max(lateral_needed, 1.0)
     size_name, size_value = ("footprint", footprint) if footprint is not None else ("n", n)
     hint = "increase it" + ("" if bulk_margin == 0 else ", or pass bulk_margin=0 to target the whole container")
-    _require_room(size_name, size_value, float(np.min(size)), lateral_needed, hint)
-    _require_room(size_name, size_value, height, max(largest, bulk_thickness), hint)
+    _require_room(size_name, size_value, "wide", float(np.min(size)), lateral_needed, hint)
+    _require_room(size_name, size_value, "high", height, max(largest, bulk_thickness), hint)
 
     container = _Container(size, height, periodic)
     positions = rng.uniform(0.0, 1.0, (n, 3)) * np.array([size[0], size[1], height])
-    relaxation = _Relaxation(radii, container)
-    overlap_goal = 0.5 * max_overlap
-    total_steps = 0
-    stretch_limit = MAX_STRETCH
-    for correction in range(MAX_HEIGHT_CORRECTIONS + 1):
-        steps, worst = relaxation.run(positions, overlap_goal)
-        total_steps += steps
-        bed = _physical_bed(positions, diameters, mean_diameter, container)
-        solid_fraction = bulk_solid_fraction(bed, bulk_margin)
-        jammed = worst >= overlap_goal
-        if not jammed and abs((1.0 - solid_fraction) - porosity) <= HEIGHT_CORRECTION_BAND * tolerance:
-            break
-        if correction == MAX_HEIGHT_CORRECTIONS:
-            break
-        if jammed:
-            # Compressed into a jam: expand, and compress more gently from now on.
-            stretch = 1.0 + stretch_limit
-            stretch_limit *= 0.5
-        else:
-            stretch = float(np.clip(solid_fraction / solid_fraction_target, 1.0 - stretch_limit, 1.0 + stretch_limit))
-        positions[:, 2] *= stretch
-        container.height *= stretch
-
-    if jammed:
-        raise PackingError(
-            f"porosity = {porosity!r} could not be reached: overlaps stayed at {worst:.4f} of the smaller diameter "
-            f"at bulk porosity {1.0 - solid_fraction:.4f} (jammed); choose a looser target or a larger bed"
-        )
+    bed, correction, total_steps = _relax_to_target(
+        positions, diameters, mean_diameter, container, porosity, max_overlap, tolerance, bulk_margin
+    )
     achieved = metrics(bed, bulk_margin=bulk_margin)
     achieved.pop("porosity_profile")
     reached = achieved["bulk_porosity"]
@@ -399,6 +378,39 @@ def random_bed(
         "achieved": achieved,
     }
     return Bed(bed.positions, bed.radii, bed.box_min, bed.box_max, periodic, seed, params)
+
+
+def _relax_to_target(positions, diameters, mean_diameter, container, porosity, max_overlap, tolerance, bulk_margin):
+    """Relax, then correct the height until the bulk porosity is on target; (bed, corrections, steps)."""
+    relaxation = _Relaxation(0.5 * diameters / mean_diameter, container)
+    overlap_goal = 0.5 * max_overlap
+    solid_fraction_target = 1.0 - porosity
+    total_steps = 0
+    stretch_limit = MAX_STRETCH
+    for correction in range(MAX_HEIGHT_CORRECTIONS + 1):
+        steps, worst = relaxation.run(positions, overlap_goal)
+        total_steps += steps
+        bed = _physical_bed(positions, diameters, mean_diameter, container)
+        solid_fraction = bulk_solid_fraction(bed, bulk_margin)
+        jammed = worst >= overlap_goal
+        if not jammed and abs((1.0 - solid_fraction) - porosity) <= HEIGHT_CORRECTION_BAND * tolerance:
+            break
+        if correction == MAX_HEIGHT_CORRECTIONS:
+            break
+        if jammed:
+            # Compressed into a jam: expand, and compress more gently from now on.
+            stretch = 1.0 + stretch_limit
+            stretch_limit *= 0.5
+        else:
+            stretch = float(np.clip(solid_fraction / solid_fraction_target, 1.0 - stretch_limit, 1.0 + stretch_limit))
+        positions[:, 2] *= stretch
+        container.height *= stretch
+    if jammed:
+        raise PackingError(
+            f"porosity = {porosity!r} could not be reached: overlaps stayed at {worst:.4f} of the smaller diameter "
+            f"at bulk porosity {1.0 - solid_fraction:.4f} (jammed); choose a looser target or a larger bed"
+        )
+    return bed, correction, total_steps
 
 
 def _physical_bed(positions, diameters, mean_diameter, container):

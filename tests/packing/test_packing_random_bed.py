@@ -50,7 +50,7 @@ def independent_bulk_porosity(bed, seed=99):
 
 
 def largest_overlap_ratio(bed):
-    """Brute-force-free but independent: all pairs within the largest diameter, periodic images included."""
+    """Largest overlap / smaller diameter, computed apart from packing.metrics (periodic images included)."""
     positions = bed.positions - bed.box_min
     if bed.periodic:
         boxsize = [*(bed.box_max - bed.box_min)[:2], 10.0 * (bed.top - bed.box_min[2])]
@@ -143,7 +143,7 @@ def test_unmet_tolerance_says_what_was_reached():
     [
         ({"n": 0}, "n = 0"),
         ({"n": 2.5}, "n = 2.5"),
-        ({"n": 40}, "n = 40 gives a bed"),
+        ({"n": 40}, "n = 40 gives a bed .* mean diameters wide"),
         ({"porosity": float("nan")}, "porosity = nan"),
         ({"max_overlap": -0.01}, "max_overlap = -0.01"),
         ({"tolerance": 0.0}, "tolerance = 0.0"),
@@ -152,6 +152,7 @@ def test_unmet_tolerance_says_what_was_reached():
         ({"footprint": (1e-4, 1e-3), "n": 2000}, "footprint = "),
         ({"seed": -1}, "seed = -1"),
         ({"bulk_margin": -1.0}, "bulk_margin = -1.0"),
+        ({"distribution": "lognormal"}, "distribution = 'lognormal' is not a size distribution"),
     ],
 )
 def test_bad_parameters_are_named(arguments, fragment):
