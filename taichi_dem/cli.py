@@ -43,21 +43,38 @@ def _out_dir(args, scene):
     return Path("results") / scene.stem
 
 
-def cmd_run(args):
+def _scene_for_run(args):
     from .scene import load_scene
 
-    scene = load_scene(args.scene, args.set or [])
+    if args.resume:
+        if args.scene or args.set:
+            raise SceneError("--resume DIR continues the scene stored in DIR's checkpoint; give no SCENE or --set")
+        return None
+    if not args.scene:
+        raise SceneError("run needs a SCENE.toml (or --resume DIR)")
+    overrides = list(args.set or [])
+    if args.checkpoint_every is not None:
+        overrides.append(f"output.checkpoint_every={args.checkpoint_every}")
+    return load_scene(args.scene, overrides)
+
+
+def cmd_run(args):
+    scene = _scene_for_run(args)
     with stdout_to_stderr(args.json) as out:
-        from .simulation import Simulation
+        from .simulation import Simulation, resume_run
 
         info = sys.stderr if args.json else out
-        sim = Simulation(scene, threads=args.threads, progress=not args.quiet, arch=args.arch)
-        print(f"{sim.assembly.n} particles, effects {list(scene.simulation.effects)}, "
-              f"integrator {scene.simulation.integrator}, {scene.simulation.precision}", file=info)
-        print(f"Rayleigh time {sim.t_rayleigh:.4g} s, contact time {sim.t_contact:.4g} s, "
-              f"stable dt <= {sim.dt_max:.4g} s; dt = {sim.dt:.4g} s ({sim.n_steps} steps)", file=info)
-        out_dir = _out_dir(args, scene)
-        summary = sim.run(out_dir)
+        if scene is None:
+            out_dir = Path(args.resume)
+            sim, summary = resume_run(out_dir, threads=args.threads, progress=not args.quiet, arch=args.arch)
+        else:
+            sim = Simulation(scene, threads=args.threads, progress=not args.quiet, arch=args.arch)
+            print(f"{sim.assembly.n} particles, effects {list(scene.simulation.effects)}, "
+                  f"integrator {scene.simulation.integrator}, {scene.simulation.precision}", file=info)
+            print(f"Rayleigh time {sim.t_rayleigh:.4g} s, contact time {sim.t_contact:.4g} s, "
+                  f"stable dt <= {sim.dt_max:.4g} s; dt = {sim.dt:.4g} s ({sim.n_steps} steps)", file=info)
+            out_dir = _out_dir(args, scene)
+            summary = sim.run(out_dir)
         print(f"done: {summary['steps']} steps in {summary['step_time_s']:.3g} s "
               f"({summary['particle_steps_per_s']:.3g} particle-steps/s), energy drift {summary['energy']['drift']:.3g}; "
               f"results in {out_dir}", file=info)
@@ -109,7 +126,9 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a scene file")
-    run.add_argument("scene")
+    run.add_argument("scene", nargs="?")
+    run.add_argument("--resume", metavar="DIR", help="continue a checkpointed run in DIR")
+    run.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="write DIR/checkpoint.npz every STEPS")
     run.add_argument("--out", help="output folder (default: output.dir or results/<scene stem>)")
     run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scene key")
     run.add_argument("--json", action="store_true", help="print the summary as JSON on stdout, nothing else")

@@ -309,7 +309,8 @@ class Engine:
 
     def restore(self, arrays):
         for name, f in self._persistent_fields().items():
-            f.from_numpy(np.ascontiguousarray(arrays[name]))
+            value = np.ascontiguousarray(arrays[name])
+            f.from_numpy(value.reshape(()) if f.shape == () else value)
 
     @ti.kernel
     def begin_run(self):

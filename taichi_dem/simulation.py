@@ -344,6 +344,8 @@ class Simulation:
             raise
         summary = self.summary(time.perf_counter() - step_start)
         if out_dir is not None:
+            if self.frames is not None and self.steps_done % self.scene.output.frames_every:
+                self.write_frame()          # the final state, between two frame steps
             write_tracks(out_dir, self.track_rows)
             write_summary(out_dir, summary)
         return summary

@@ -1,0 +1,106 @@
+"""A checkpointed run resumed from its last checkpoint ends bit-identical to an uninterrupted run."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SCENE = """
+[simulation]
+dt = "auto"
+end_time = 2.1e-6
+effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
+stop_when_decided = false
+
+[bed]
+kind = "cubic_lattice"
+nx = 3
+ny = 3
+nz = 3
+diameter = 54e-6
+material = "bronze"
+
+[impact]
+speed = 0.6
+diameter = 54e-6
+material = "bronze"
+offset = [27e-6, 27e-6]
+height = 1e-7
+
+[output]
+track_every = 10
+frames_every = 200
+"""
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON", TI_OFFLINE_CACHE_FILE_PATH=str(ROOT / ".ti_cache"))
+    return subprocess.run([sys.executable, "-m", "taichi_dem.cli", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, **kw)
+
+
+def _final_state(out):
+    from taichi_dem import checkpoint
+
+    arrays, meta = checkpoint.load(out)
+    return arrays, meta
+
+
+def test_resume_is_bit_identical(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(textwrap.dedent(SCENE))
+    full, part = tmp_path / "full", tmp_path / "part"
+    r = _cli("run", str(scene), "--out", str(full), "--threads", "2", "--quiet", "--checkpoint-every", "400")
+    assert r.returncode == 0, r.stderr
+    # the same run stopped early: its last checkpoint is at step 400, then resumed to the end
+    r = _cli("run", str(scene), "--out", str(part), "--threads", "2", "--quiet", "--checkpoint-every", "400",
+             "--set", "simulation.end_time=1.0e-6")
+    assert r.returncode == 0, r.stderr
+    _, meta = _final_state(part)
+    assert meta["scene_raw"]["simulation"]["end_time"] == 1.0e-6
+    # extend the stored scene's end time to the full run's, then resume
+    from taichi_dem import checkpoint
+    arrays, meta = checkpoint.load(part)
+    meta["scene_raw"]["simulation"]["end_time"] = 2.1e-6
+    checkpoint.save(part / checkpoint.CHECKPOINT_NAME, arrays, meta)
+    (part / "summary.json").unlink()
+    r = _cli("run", "--resume", str(part), "--threads", "2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    a = json.loads((full / "summary.json").read_text())
+    b = json.loads((part / "summary.json").read_text())
+    assert a["steps"] == b["steps"]
+    assert a["tracked"] == b["tracked"]
+    assert a["energy"]["parts_final"] == b["energy"]["parts_final"]
+    assert (full / "tracks.csv").read_text() == (part / "tracks.csv").read_text()
+    fa, _ = _final_state(full)
+    fb, _ = _final_state(part)
+    for name in ("state.position", "state.velocity"):
+        np.testing.assert_array_equal(fa[name], fb[name])
+
+
+def test_frames_read_back_with_meshio(tmp_path):
+    import meshio
+
+    scene = tmp_path / "scene.toml"
+    scene.write_text(textwrap.dedent(SCENE))
+    out = tmp_path / "out"
+    r = _cli("run", str(scene), "--out", str(out), "--quiet", "--set", "simulation.end_time=9e-7")
+    assert r.returncode == 0, r.stderr
+    frames = sorted((out / "frames").glob("*.vtu"))
+    assert len(frames) >= 3
+    index = (out / "frames.pvd").read_text()
+    assert all(f.name in index for f in frames)
+    mesh = meshio.read(frames[-1])
+    assert mesh.points.shape == (28, 3)
+    for key in ("radius", "velocity", "force", "n_contacts", "id", "ejected"):
+        assert key in mesh.point_data
+    np.testing.assert_allclose(mesh.point_data["radius"], 27e-6)
+    summary = json.loads((out / "summary.json").read_text())
+    incident = summary["tracked"]["incident"]
+    np.testing.assert_array_equal(mesh.points[incident["index"]], incident["final_position"])
