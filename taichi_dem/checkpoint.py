@@ -28,7 +28,7 @@ def load(path):
     if path.is_dir():
         path = path / CHECKPOINT_NAME
     if not path.is_file():
-        raise SceneError(f"--resume {str(path.parent)!r}: no {CHECKPOINT_NAME} there; run with --checkpoint-every N first")
+        raise SceneError(f"{str(path.parent)!r} has no {CHECKPOINT_NAME}; write one with taichi-dem run --checkpoint-every N")
     with np.load(path, allow_pickle=False) as data:
         meta = json.loads(str(data["__meta__"]))
         arrays = {k.replace("__", "."): data[k] for k in data.files if k != "__meta__"}

@@ -1,0 +1,56 @@
+"""`taichi-dem export INPUT OUT`: a checkpoint or a bed file as a mesh for ParaView.
+
+INPUT is a run folder (or its checkpoint.npz) or a bed saved by `taichi-dem pack` (.npz, .vtu,
+.xdmf); OUT is any meshio format by extension (.vtu, .xdmf, ...). Points carry `radius` (and for
+checkpoints `velocity`, `force`, `n_contacts`, `id`, `ejected`).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+
+
+def _checkpoint_mesh(path):
+    from . import checkpoint
+    from .frames import frame_mesh
+
+    arrays, meta = checkpoint.load(path)
+    n = len(arrays["state.radius"])
+    ejected = np.zeros(n, dtype=np.int32)
+    if meta.get("outcome"):
+        ejected[[int(k) for k in meta["outcome"]["ejected"]]] = 1
+    return frame_mesh(arrays["state.position"], arrays["state.radius"], arrays["state.velocity"],
+                      arrays["state.force"], arrays["state.n_contacts"], ejected)
+
+
+def export(source, target):
+    from .frames import write_mesh_atomically
+
+    source, target = Path(source), Path(target)
+    if not source.exists():
+        raise SceneError(f"export: {str(source)!r} does not exist; give a run folder, a checkpoint.npz or a bed file")
+    if source.is_dir() or source.name == "checkpoint.npz":
+        write_mesh_atomically(target, _checkpoint_mesh(source))
+        return
+    import packing
+
+    try:
+        bed = packing.load_bed(source)
+    except (packing.PackingError, KeyError, ValueError) as exc:
+        raise SceneError(f"export: {str(source)!r} is neither a checkpoint nor a bed file ({exc})") from None
+    packing.save_bed(bed, target)
+
+
+def cmd_export(args):
+    export(args.input, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def add_parser(sub):
+    p = sub.add_parser("export", help="write a checkpoint or bed as a mesh file (meshio)")
+    p.add_argument("input", help="run folder, checkpoint.npz, or bed file")
+    p.add_argument("output", help="mesh file: .vtu, .xdmf, ...")
+    p.set_defaults(func=cmd_export)

@@ -1,0 +1,163 @@
+"""`taichi-dem plot`: the paper's figures from results (matplotlib, Agg).
+
+    taichi-dem plot fig5 RUN_DIR [RUN_DIR ...] --out fig5.png
+        vertical displacement of the incident against time (paper Fig. 5), one curve per run
+    taichi-dem plot fig10 SWEEP_DIR --out fig10.png
+        number ejected against impact speed (paper Fig. 10): mean and spread per speed over the
+        sweep's other keys, over the experimental bands (mean +- SD of the speed per count)
+    taichi-dem plot sweep SWEEP_DIR --x bed.porosity [--y ejected_count] --out sweep.png
+        any results column against any grid key, one curve per value of --group
+"""
+
+import csv
+import json
+import os
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+from .errors import SceneError
+
+# Paper Fig. 9a-d: impact speed (m/s, mean, SD) at which 0, 1, 2, 3 particles were ejected.
+EXPERIMENT_BANDS = ((0, 0.24, 0.07), (1, 0.52, 0.22), (2, 1.27, 0.23), (3, 1.73, 0.17))
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=130, bbox_inches="tight")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_results(sweep_dir):
+    path = Path(sweep_dir) / "results.csv"
+    if not path.is_file():
+        raise SceneError(f"{str(sweep_dir)!r} has no results.csv; run taichi-dem sweep first")
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def speed_table(rows, speed_key="impact.speed"):
+    """(speed, mean ejected, SD, min, max, n runs) per speed, from ok rows."""
+    groups = defaultdict(list)
+    for row in rows:
+        if row.get("status") == "ok" and row.get("ejected_count") not in (None, ""):
+            groups[float(row[speed_key])].append(int(row["ejected_count"]))
+    table = []
+    for speed in sorted(groups):
+        values = groups[speed]
+        mean = sum(values) / len(values)
+        sd = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+        table.append((speed, mean, sd, min(values), max(values), len(values)))
+    return table
+
+
+def plot_fig5(run_dirs, out):
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for run_dir in run_dirs:
+        path = Path(run_dir) / "tracks.csv"
+        if not path.is_file():
+            raise SceneError(f"{str(run_dir)!r} has no tracks.csv; give run folders of taichi-dem run")
+        summary = json.loads((Path(run_dir) / "summary.json").read_text())
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if r["name"] == "incident"]
+        if not rows:
+            raise SceneError(f"{str(run_dir)!r} tracks no particle named 'incident'")
+        z0 = float(rows[0]["z"])
+        t = [float(r["time"]) * 1e6 for r in rows]
+        dz = [(float(r["z"]) - z0) * 1e6 for r in rows]
+        speed = abs(float(rows[0]["vz"]))
+        outcome = summary.get("outcome", {})
+        stuck = outcome.get("incident", {}).get("stuck")
+        verdict = "" if stuck is None else " (rebounds)" if not stuck else " (sticks)" if outcome.get("decided") \
+            else " (undecided at end)"
+        label = f"{speed:.2g} m/s{verdict}"
+        ax.plot(t, dz, label=label)
+    ax.set_xlabel("time (us)")
+    ax.set_ylabel("vertical displacement of the incident (um)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    _save(fig, out)
+
+
+def plot_fig10(sweep_dir, out, speed_key="impact.speed"):
+    plt = _figure()
+    table = speed_table(read_results(sweep_dir), speed_key)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for count, mean, sd in EXPERIMENT_BANDS:
+        ax.errorbar([mean], [count + 1 if count else 0], xerr=[sd], fmt="s", color="gray", capsize=4,
+                    label="experiment (Fig. 9)" if count == 0 else None)
+    if table:
+        speeds = [r[0] for r in table]
+        ax.errorbar(speeds, [r[1] for r in table], yerr=[r[2] for r in table], fmt="o-", capsize=3,
+                    label="simulation (mean +- SD over impact positions)")
+    ax.set_xlabel("impact speed (m/s)")
+    ax.set_ylabel("particles ejected (incident included)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    _save(fig, out)
+
+
+def plot_sweep(sweep_dir, out, x, y="ejected_count", group=None):
+    plt = _figure()
+    rows = [r for r in read_results(sweep_dir) if r.get("status") == "ok"]
+    if rows and x not in rows[0]:
+        raise SceneError(f"--x {x!r} is not a column of results.csv; columns: {', '.join(rows[0])}")
+    curves = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if r.get(y) in (None, ""):
+            continue
+        value = float(r[y]) if r[y] not in ("true", "false") else float(r[y] == "true")
+        curves[r.get(group) if group else ""][float(r[x])].append(value)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, points in sorted(curves.items()):
+        xs = sorted(points)
+        ax.plot(xs, [sum(points[v]) / len(points[v]) for v in xs], "o-", label=f"{group} = {label}" if group else None)
+    ax.set_xlabel(x)
+    ax.set_ylabel(f"{y} (mean)")
+    if group:
+        ax.legend()
+    ax.grid(alpha=0.3)
+    _save(fig, out)
+
+
+def cmd_plot(args):
+    if args.figure == "fig5":
+        plot_fig5(args.inputs, args.out)
+    elif args.figure == "fig10":
+        plot_fig10(args.inputs[0], args.out, args.speed_key)
+    else:
+        if not args.x:
+            raise SceneError("plot sweep needs --x KEY (a grid key of the sweep)")
+        plot_sweep(args.inputs[0], args.out, args.x, args.y, args.group)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_parser(sub):
+    p = sub.add_parser("plot", help="figures: fig5 (runs), fig10 and sweep (sweep results)")
+    p.add_argument("figure", choices=("fig5", "fig10", "sweep"))
+    p.add_argument("inputs", nargs="+", help="run folders (fig5) or a sweep folder")
+    p.add_argument("--out", required=True, help="PNG file")
+    p.add_argument("--speed-key", default="impact.speed")
+    p.add_argument("--x")
+    p.add_argument("--y", default="ejected_count")
+    p.add_argument("--group")
+    p.set_defaults(func=cmd_plot)
