@@ -23,13 +23,16 @@ BUILTIN_MATERIALS = {
         "density": 8800.0,
         "youngs_modulus": 110e9,
         "poisson_ratio": 0.33,
-        # Calibrated: between 1.6 sigma_y of annealed bronze (~0.2 GPa) and its hardness
-        # (~0.8-1 GPa); chosen with surface_energy so that a sphere sticks below ~0.24 m/s
-        # (PHYSICS.md sec. 3.4 calibration table). Not read from the paper.
-        "yield_stress": 0.2e9,
-        # Calibrated with yield_stress above (work of adhesion); van der Waals estimates give
-        # 0.03-0.4 J/m^2, so this sits at the top of the physical range.
-        "surface_energy": 0.4,
+        # The fully plastic contact pressure: indentation hardness of soft CuSn8, <= 100 HV
+        # ~ 1 GPa (rciind.com PB-IV CuSn8 O temper). At V/V_y >> 1 this role of p_y dominates
+        # (Thornton 1997); with p_y <= 0.5 GPa the lattice absorbs a 0.6 m/s impact completely
+        # even without adhesion (README, "Materials").
+        "yield_stress": 1.0e9,
+        # Calibrated (the one fitted parameter): with yield_stress = 1 GPa the paper's lattice
+        # case sticks at 0.2 m/s and rebounds at 0.6 m/s for Gamma = 1.2 J/m^2 (it rebounds at
+        # both for Gamma <= 0.8). Van der Waals estimates give 0.03-0.4 J/m^2 (PHYSICS.md 3.6),
+        # so this is high; the paper's own value is not known.
+        "surface_energy": 1.2,
         # Not verified for clean bronze; typical DEM value for metal powders (0.1-0.3).
         "friction": 0.2,
     },
@@ -38,10 +41,11 @@ BUILTIN_MATERIALS = {
         "density": 8930.0,
         "youngs_modulus": 120e9,
         "poisson_ratio": 0.34,
-        # 1.6-3 sigma_y of annealed copper = 0.12-0.23 GPa (Johnson 1985 first yield, Tabor).
-        "yield_stress": 0.15e9,
-        # Same calibration logic as bronze (PHYSICS.md sec. 3.4 table, p_y = 0.15 GPa).
-        "surface_energy": 0.25,
+        # Fully plastic pressure ~ hardness of annealed copper, ~50 HV = 0.5 GPa (Tabor:
+        # about 3 sigma_y is 0.23 GPa for sigma_y = 75 MPa; work-hardened powder is harder).
+        "yield_stress": 0.5e9,
+        # Not calibrated: bronze's value, as the surfaces are similar oxidised copper alloys.
+        "surface_energy": 1.2,
         "friction": 0.2,
     },
     "glass": {

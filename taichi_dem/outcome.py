@@ -6,18 +6,28 @@ at t = 0, it moves upward, and its ballistic rise v_z^2 / (2 g) is at least its 
 paper ("one particle evolves" = the incident rebounds); `stuck` = the incident is not ejected.
 Once ejected, a particle stays counted; its speed and direction are those at detection.
 
-Decision rule: the outcome is decided once the incident has touched the bed (or is ejected) and
-the kinetic energy of every particle not counted as ejected has fallen below
-DECIDE_ENERGY_FRACTION of the incident's impact energy: what is left cannot lift another
-particle out of the bed. A run stops there when `simulation.stop_when_decided` is true.
+Decision rule: the outcome is decided once the incident has touched the bed and every particle
+is either ejected, in free flight towards ejection, or quiet: its kinetic energy is below
+DECIDE_ENERGY_FRACTION of the incident's impact energy. (Per particle, not summed: elastic waves
+keep ringing through a lattice of barely-yielded contacts, but spread over many particles they
+cannot lift one out of the bed.) A particle in free flight (no contacts, moving up,
+lowest point still below the top surface, e.g. rising out of a hollow) is followed along its
+parabola through the quiet bed: if the path is clear it meets the ejection criterion when its
+lowest point crosses the top surface, and is counted with the speed and time it will have there
+(`"predicted": true`); this saves simulating a flight that nothing can disturb.
+A run stops once decided when `simulation.stop_when_decided` is true.
 """
 
+import math
+
 import numpy as np
+from scipy.spatial import cKDTree
 
 DECIDE_ENERGY_FRACTION = 0.01
+PATH_SAMPLES = 16
 
-RULE = (f"decided when the incident has touched the bed and the kinetic energy of all non-ejected "
-        f"particles is below {DECIDE_ENERGY_FRACTION} x the incident's impact energy")
+RULE = (f"decided when the incident has touched the bed and every particle is ejected, in clear free flight "
+        f"to ejection, or quiet (kinetic energy below {DECIDE_ENERGY_FRACTION} x the incident's impact energy)")
 
 
 class EjectionCounter:
@@ -25,35 +35,78 @@ class EjectionCounter:
         self.bed_top = bed_top
         self.incident = incident
         self.impact_speed = impact_speed
-        self.gravity_down = max(-float(gravity[2]), 0.0)
+        self.g = max(-float(gravity[2]), 0.0)
         self.names = {i: name for name, i in names.items()}
         self.impact_energy = 0.5 * float(mass[incident]) * impact_speed ** 2
         self.ejected = {}           # index -> record
         self.decided_time = None
 
-    def _is_ejected(self, position, velocity, radius, n_contacts):
+    def _record(self, i, time, velocity, predicted=False):
+        speed = float(np.linalg.norm(velocity))
+        return {"index": i, "name": self.names.get(i), "time": time, "speed": speed,
+                "direction": [float(c) / speed for c in velocity], "predicted": predicted}
+
+    def _meets_criterion(self, position, velocity, radius, n_contacts):
         vz = velocity[:, 2]
         free = (n_contacts == 0) & (position[:, 2] - radius > self.bed_top) & (vz > 0.0)
-        if self.gravity_down > 0.0:
-            free &= vz * vz / (2.0 * self.gravity_down) >= 2.0 * radius
+        if self.g > 0.0:
+            free &= vz * vz / (2.0 * self.g) >= 2.0 * radius
         return free
+
+    def _flight_to_surface(self, i, time, position, velocity, radius, tree):
+        """Ejection record if particle i, flying freely, clears the top surface along a clear path."""
+        r, x, v = radius[i], position[i], velocity[i]
+        climb = self.bed_top - (x[2] - r)
+        if self.g > 0.0:
+            disc = v[2] ** 2 - 2.0 * self.g * climb
+            if disc < 0.0:
+                return None                       # falls back before clearing the surface
+            tau = (v[2] - math.sqrt(disc)) / self.g
+            v_top = np.array([v[0], v[1], math.sqrt(disc)])
+            if v_top[2] ** 2 / (2.0 * self.g) < 2.0 * r:
+                return None
+        else:
+            tau = climb / v[2]
+            v_top = v.copy()
+        reach = r + float(radius.max())
+        for t in np.linspace(0.0, tau, PATH_SAMPLES):
+            p = x + v * t + np.array([0.0, 0.0, -0.5 * self.g * t * t])
+            for j in tree.query_ball_point(p, reach):
+                if j != i and np.linalg.norm(position[j] - p) < r + radius[j]:
+                    return None                   # something is in the way: keep simulating
+        return self._record(i, time + tau, v_top, predicted=True)
 
     def update(self, time, position, velocity, radius, mass, n_contacts, incident_touched):
         """Count new ejections; return True once the outcome is decided."""
-        for i in np.nonzero(self._is_ejected(position, velocity, radius, n_contacts))[0]:
+        if self.decided_time is not None:
+            return True
+        for i in np.nonzero(self._meets_criterion(position, velocity, radius, n_contacts))[0]:
             i = int(i)
             if i not in self.ejected:
-                speed = float(np.linalg.norm(velocity[i]))
-                self.ejected[i] = {"index": i, "name": self.names.get(i), "time": time, "speed": speed,
-                                   "direction": [float(c) / speed for c in velocity[i]]}
-        if self.decided_time is None:
-            moving = np.ones(len(radius), dtype=bool)
-            moving[list(self.ejected)] = False
-            energy = 0.5 * float(np.sum(mass[moving] * np.einsum("ij,ij->i", velocity[moving], velocity[moving])))
-            started = incident_touched or self.incident in self.ejected
-            if started and energy < DECIDE_ENERGY_FRACTION * self.impact_energy:
-                self.decided_time = time
-        return self.decided_time is not None
+                self.ejected[i] = self._record(i, time, velocity[i])
+        if not (incident_touched or self.incident in self.ejected):
+            return False
+        kinetic = 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity)
+        quiet = np.ones(len(radius), dtype=bool)
+        quiet[list(self.ejected)] = False
+        flying = quiet & (n_contacts == 0) & (velocity[:, 2] > 0.0)
+        threshold = DECIDE_ENERGY_FRACTION * self.impact_energy
+        if np.any(kinetic[quiet & ~flying] >= threshold):
+            return False
+        tree = None
+        predicted = {}
+        for i in np.nonzero(flying & (kinetic >= threshold))[0]:
+            tree = tree or cKDTree(position)
+            record = self._flight_to_surface(int(i), time, position, velocity, radius, tree)
+            if record is not None:
+                predicted[int(i)] = record
+        left = quiet.copy()
+        left[list(predicted)] = False
+        if np.any(kinetic[left] >= threshold):
+            return False
+        self.ejected.update(predicted)
+        self.decided_time = time
+        return True
 
     def summary(self):
         record = self.ejected.get(self.incident)
@@ -77,4 +130,3 @@ class EjectionCounter:
     def restore(self, state):
         self.ejected = {int(k): v for k, v in state["ejected"].items()}
         self.decided_time = state["decided_time"]
-
