@@ -126,10 +126,14 @@ class Engine:
                     if ti.static(self.has_history):
                         overlap_max = self.history.overlap_max[i, k]
                     if overlap > -self.contact_tolerance * reduced_radius:
-                        inv_sum = inv_i + self.state.inverse_mass[j]
-                        reduced_mass = 1.0 / inv_sum if inv_sum > 0.0 else 0.0
+                        stopping_mass = 0.0
+                        if ti.static(self.has_friction):
+                            inv_sum = inv_i + self.state.inverse_mass[j]
+                            shares = ti.max(self.state.n_contacts[i], self.state.n_contacts[j], 1)
+                            if inv_sum > 0.0:
+                                stopping_mass = 1.0 / (inv_sum * shares)
                         f, overlap_max, f_friction = self.model.force(
-                            overlap, normal, v_i - self.state.velocity[j], reduced_radius, reduced_mass,
+                            overlap, normal, v_i - self.state.velocity[j], reduced_radius, stopping_mass,
                             mat_i, mat_j, overlap_max, dt)
                         force += f
                         friction += f_friction
@@ -150,8 +154,8 @@ class Engine:
                     if ti.static(self.has_history):
                         overlap_max = self.history.wall_overlap_max[i, w]
                     if overlap > -self.contact_tolerance * r_i:
-                        reduced_mass = self.state.mass[i]
-                        f, overlap_max, f_friction = self.model.force(overlap, normal, v_i, r_i, reduced_mass,
+                        stopping_mass = self.state.mass[i] / ti.max(self.state.n_contacts[i], 1)
+                        f, overlap_max, f_friction = self.model.force(overlap, normal, v_i, r_i, stopping_mass,
                                                                       mat_i, mat_w, overlap_max, dt)
                         force += f
                         friction += f_friction
@@ -173,16 +177,23 @@ class Engine:
 
     @ti.func
     def _record_contacts(self, i, contacts, peak, peak_ratio, eval_step):
+        # n_contacts keeps the previous evaluation's counts until every particle has been
+        # evaluated (partners read them for the friction cap); `_publish_contacts` then copies.
         before = self.state.n_contacts[i]
         if contacts > 0 and before == 0 and self.state.first_contact_step[i] < 0:
             self.state.first_contact_step[i] = eval_step
         if contacts == 0 and before > 0:
             self.state.last_contact_end_step[i] = eval_step
-        self.state.n_contacts[i] = contacts
+        self.state.contacts_counted[i] = contacts
         self.state.max_overlap[i] = ti.max(self.state.max_overlap[i], peak)
         self.state.max_overlap_ratio[i] = ti.max(self.state.max_overlap_ratio[i], peak_ratio)
         if peak_ratio > self.cfg.max_overlap_ratio:
             self.guard.trip(eval_step, i, TRIP_OVERLAP)
+
+    @ti.func
+    def _publish_contacts(self):
+        for i in range(self.n):
+            self.state.n_contacts[i] = self.state.contacts_counted[i]
 
     # ------------------------------------------------------------------ neighbour rebuild
     @ti.func
@@ -208,6 +219,7 @@ class Engine:
         if self.neighbours.needs_rebuild[None] != 0:
             self._rebuild()
         self._evaluate_forces(self._eval_step())
+        self._publish_contacts()
         self.integrator.after_force(dt, damping, self.step[None] + 1)
         self.step[None] += 1
         self._sample_tracks()
@@ -245,6 +257,7 @@ class Engine:
     @ti.kernel
     def force_and_after_parallel(self):
         self._evaluate_forces(self._eval_step())
+        self._publish_contacts()
         self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1)
         self.step[None] += 1
         self._sample_tracks()
@@ -252,6 +265,7 @@ class Engine:
     @ti.kernel
     def initial_forces(self):
         self._evaluate_forces(self.step[None])
+        self._publish_contacts()
 
     def take_track_samples(self):
         """Samples recorded since the last call, as (n_samples, n_tracked, 9) float64."""

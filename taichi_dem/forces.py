@@ -28,9 +28,11 @@ class ContactModel:
         self.pairs = pairs
 
     @ti.func
-    def force(self, overlap, normal, relative_velocity, reduced_radius, reduced_mass, mat_a, mat_b,
+    def force(self, overlap, normal, relative_velocity, reduced_radius, stopping_mass, mat_a, mat_b,
               overlap_max, dt):
-        """Force on the first body, its updated overlap_max, and the friction part of that force."""
+        """Force on the first body, its updated overlap_max, and the friction part of that force.
+
+        stopping_mass (kg) caps the friction impulse; see `effects.friction`."""
         effective_modulus = self.pairs.effective_modulus[mat_a, mat_b]
         compression = ti.max(overlap, 0.0)
         repulsive = 0.0
@@ -47,7 +49,7 @@ class ContactModel:
         tangential = ti.math.vec3(0.0, 0.0, 0.0)
         if ti.static(self.has_friction):
             tangential = friction_coulomb_force(relative_velocity, normal, self.pairs.friction[mat_a, mat_b],
-                                                repulsive + pulloff, reduced_mass, dt)
+                                                repulsive + pulloff, stopping_mass, dt)
             force += tangential
         return force, overlap_max, tangential
 

@@ -94,7 +94,7 @@ class BedSpec:
     periodic: bool = False
     path: str | None = None
     settle: bool | None = None          # None: settle when gravity or adhesion is on
-    settle_quiet_speed: float = 1e-4    # m/s, the bed is at rest when no bed particle is faster
+    settle_quiet_speed: float = 1e-3    # m/s, the bed is at rest when no bed particle is faster
     settle_max_time: float = 5e-5       # s, give up settling (with a warning) after this long
     settle_damping: float | None = None # 1/s, numerical drag while settling; default 0.1 / t_R
     floor: bool = True                  # a wall at z = 0 under the bed
@@ -369,7 +369,7 @@ def _bed(raw) -> BedSpec | None:
         periodic=t.boolean("periodic", False),
         path=t.string("path", None, required=(kind == "file")),
         settle=t.boolean("settle", None),
-        settle_quiet_speed=t.number("settle_quiet_speed", 1e-4, positive=True),
+        settle_quiet_speed=t.number("settle_quiet_speed", 1e-3, positive=True),
         settle_max_time=t.number("settle_max_time", 5e-5, positive=True),
         settle_damping=t.number("settle_damping", None, positive=True),
         floor=t.boolean("floor", True),

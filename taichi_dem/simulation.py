@@ -215,8 +215,9 @@ class Simulation:
         return e["kinetic"] + abs(e["elastic"]) + abs(e["adhesion"])
 
     def energy_drift(self, parts):
-        """(E + dissipated - E_0 - dissipated_0) / (KE_0 + |elastic_0| + |adhesion_0|)."""
-        scale = self.energy_scale()
+        """(E + dissipated - E_0 - dissipated_0) / (KE_0 + |elastic_0| + |adhesion_0|); a start with
+        none of these (spheres at rest, just touching) is measured against the current ones."""
+        scale = self.energy_scale() or parts["kinetic"] + abs(parts["elastic"]) + abs(parts["adhesion"])
         change = _energy_total(parts) + _dissipated(parts) - _energy_total(self.energy_initial) \
             - _dissipated(self.energy_initial)
         return change / scale if scale > 0.0 else 0.0

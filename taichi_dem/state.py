@@ -24,6 +24,7 @@ class ParticleState:
         self.material = ti.field(ti.i32, n)                    # index into the material-pair table
         # diagnostics
         self.n_contacts = ti.field(ti.i32, n)                  # contacts at the last force evaluation
+        self.contacts_counted = ti.field(ti.i32, n)            # scratch: this evaluation's count
         self.max_overlap = ti.field(real, n)                   # m, largest overlap over its contacts so far
         self.max_overlap_ratio = ti.field(real, n)             # largest overlap / R* so far
         self.first_contact_step = ti.field(ti.i32, n)          # step of the first contact, -1 if none yet
