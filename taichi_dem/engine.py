@@ -101,6 +101,29 @@ class Engine:
         return r_i + r_j - distance, normal, r_i * r_j / (r_i + r_j)
 
     @ti.func
+    def _contact(self, overlap, normal, relative_velocity, reduced_radius, inverse_mass_sum, shares, mat_a, mat_b,
+                 overlap_max, share, dt):
+        """One contact seen from the first body, pair or wall alike. `share` is its part of the
+        contact's energy (1/2 for a pair, whose other side books the rest; 1 for a wall).
+        Returns (touching, force, friction part, overlap_max, plastic work of a contact that ended)."""
+        force = ti.math.vec3(0.0, 0.0, 0.0)
+        friction = ti.math.vec3(0.0, 0.0, 0.0)
+        ended = 0.0
+        touching = overlap > -self.contact_tolerance * reduced_radius
+        if touching:
+            stopping_mass = 0.0
+            if ti.static(self.has_friction):
+                if inverse_mass_sum > 0.0:
+                    stopping_mass = 1.0 / (inverse_mass_sum * shares)
+            force, overlap_max, friction = self.model.force(overlap, normal, relative_velocity, reduced_radius,
+                                                            stopping_mass, mat_a, mat_b, overlap_max, dt)
+        elif ti.static(self.has_history):
+            if overlap_max > 0.0:
+                ended = share * self.model.dissipated_at_end(overlap_max, reduced_radius, mat_a, mat_b)
+                overlap_max = 0.0
+        return touching, force, friction, overlap_max, ended
+
+    @ti.func
     def _evaluate_forces(self, eval_step):
         dt = self.dt[None]
         for i in range(self.n):
@@ -109,6 +132,7 @@ class Engine:
             r_i = self.state.radius[i]
             mat_i = self.state.material[i]
             inv_i = self.state.inverse_mass[i]
+            contacts_before = self.state.n_contacts[i]
             force = ti.math.vec3(0.0, 0.0, 0.0)
             if ti.static(self.has_gravity):
                 force += gravity_force(self.state.mass[i], self._gravity())
@@ -121,53 +145,39 @@ class Engine:
                 for k in range(self.neighbours.partner_count[i]):
                     j = self.neighbours.partner[i, k]
                     overlap, normal, reduced_radius = self._pair_geometry(i, j, x_i, r_i)
-                    mat_j = self.state.material[j]
                     overlap_max = 0.0
                     if ti.static(self.has_history):
                         overlap_max = self.history.overlap_max[i, k]
-                    if overlap > -self.contact_tolerance * reduced_radius:
-                        stopping_mass = 0.0
-                        if ti.static(self.has_friction):
-                            inv_sum = inv_i + self.state.inverse_mass[j]
-                            shares = ti.max(self.state.n_contacts[i], self.state.n_contacts[j], 1)
-                            if inv_sum > 0.0:
-                                stopping_mass = 1.0 / (inv_sum * shares)
-                        f, overlap_max, f_friction = self.model.force(
-                            overlap, normal, v_i - self.state.velocity[j], reduced_radius, stopping_mass,
-                            mat_i, mat_j, overlap_max, dt)
-                        force += f
-                        friction += f_friction
+                    touching, f, f_friction, overlap_max, ended = self._contact(
+                        overlap, normal, v_i - self.state.velocity[j], reduced_radius,
+                        inv_i + self.state.inverse_mass[j], ti.max(contacts_before, self.state.n_contacts[j], 1),
+                        mat_i, self.state.material[j], overlap_max, 0.5, dt)
+                    if ti.static(self.has_history):
+                        self.history.overlap_max[i, k] = overlap_max
+                    force += f
+                    friction += f_friction
+                    plastic_ended += ended
+                    if touching:
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / reduced_radius)
-                    elif ti.static(self.has_history):
-                        if overlap_max > 0.0:
-                            plastic_ended += 0.5 * self.model.dissipated_at_end(overlap_max, reduced_radius,
-                                                                               mat_i, mat_j)
-                            overlap_max = 0.0
-                    if ti.static(self.has_history):
-                        self.history.overlap_max[i, k] = overlap_max
                 for w in range(self.n_walls):
                     overlap, normal = self.walls.overlap(w, x_i, r_i)
-                    mat_w = self.walls.material[w]
                     overlap_max = 0.0
                     if ti.static(self.has_history):
                         overlap_max = self.history.wall_overlap_max[i, w]
-                    if overlap > -self.contact_tolerance * r_i:
-                        stopping_mass = self.state.mass[i] / ti.max(self.state.n_contacts[i], 1)
-                        f, overlap_max, f_friction = self.model.force(overlap, normal, v_i, r_i, stopping_mass,
-                                                                      mat_i, mat_w, overlap_max, dt)
-                        force += f
-                        friction += f_friction
+                    touching, f, f_friction, overlap_max, ended = self._contact(
+                        overlap, normal, v_i, r_i, inv_i, ti.max(contacts_before, 1), mat_i, self.walls.material[w],
+                        overlap_max, 1.0, dt)
+                    if ti.static(self.has_history):
+                        self.history.wall_overlap_max[i, w] = overlap_max
+                    force += f
+                    friction += f_friction
+                    plastic_ended += ended
+                    if touching:
                         contacts += 1
                         peak = ti.max(peak, overlap)
                         peak_ratio = ti.max(peak_ratio, overlap / r_i)
-                    elif ti.static(self.has_history):
-                        if overlap_max > 0.0:
-                            plastic_ended += self.model.dissipated_at_end(overlap_max, r_i, mat_i, mat_w)
-                            overlap_max = 0.0
-                    if ti.static(self.has_history):
-                        self.history.wall_overlap_max[i, w] = overlap_max
             self.state.force[i] = force
             self._record_contacts(i, contacts, peak, peak_ratio, eval_step)
             if ti.static(self.has_history):

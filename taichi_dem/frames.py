@@ -4,14 +4,12 @@ Points carry point data `radius`, `velocity`, `force`, `n_contacts`, `id` and `e
 file and the index are written atomically, so a killed run leaves a readable series.
 """
 
-import os
-import tempfile
 from pathlib import Path
 
 import meshio
 import numpy as np
 
-from .output import atomic_write_text
+from .output import atomic_write_text, atomic_write_with
 
 
 def frame_mesh(position, radius, velocity, force, n_contacts, ejected):
@@ -31,17 +29,7 @@ def frame_mesh(position, radius, velocity, force, n_contacts, ejected):
 
 
 def write_mesh_atomically(path, mesh):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        meshio.write(tmp, mesh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_with(path, lambda tmp: meshio.write(tmp, mesh))
 
 
 class FrameWriter:

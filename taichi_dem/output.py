@@ -15,6 +15,21 @@ from pathlib import Path
 TRACK_COLUMNS = ("time", "name", "x", "y", "z", "vx", "vy", "vz", "n_contacts", "max_overlap")
 
 
+def atomic_write_with(path, write):
+    """Call write(temporary path) for a file beside `path` with the same suffix, then rename it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def atomic_write_bytes(path, data: bytes):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

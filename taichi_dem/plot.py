@@ -11,12 +11,11 @@
 
 import csv
 import json
-import os
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 
 from .errors import SceneError
+from .output import atomic_write_with
 
 # Paper Fig. 9a-d: impact speed (m/s, mean, SD) at which 0, 1, 2, 3 particles were ejected.
 EXPERIMENT_BANDS = ((0, 0.24, 0.07), (1, 0.52, 0.22), (2, 1.27, 0.23), (3, 1.73, 0.17))
@@ -32,17 +31,7 @@ def _figure():
 
 
 def _save(fig, path):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=130, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=130, bbox_inches="tight"))
 
 
 def read_results(sweep_dir):
