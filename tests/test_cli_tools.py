@@ -1,0 +1,87 @@
+"""pack, export and plot from the command line; neighbour-row overflow is reported, not lost."""
+
+import json
+import textwrap
+
+import meshio
+import numpy as np
+
+from taichi_dem import cli
+
+
+def test_pack_lattice_and_export(tmp_path, capsys):
+    bed = tmp_path / "bed.npz"
+    assert cli.main(["pack", "lattice", "--nx", "3", "--ny", "3", "--nz", "2", "--diameter", "54e-6",
+                     "--out", str(bed), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["n"] == 18
+    assert cli.main(["export", str(bed), str(tmp_path / "bed.vtu")]) == 0
+    mesh = meshio.read(tmp_path / "bed.vtu")
+    np.testing.assert_array_equal(mesh.point_data["radius"], np.full(18, 27e-6))
+
+
+def test_pack_random_refuses_impossible_porosity(tmp_path, capsys):
+    assert cli.main(["pack", "random", "--porosity", "0.2", "--n", "500", "--out", str(tmp_path / "b.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "porosity" in err and "0.2" in err
+    assert not (tmp_path / "b.npz").exists()
+
+
+SCENE = """
+[simulation]
+dt = "auto"
+end_time = 3e-6
+effects = ["hertz", "plasticity"]
+neighbour_capacity = {capacity}
+
+[bed]
+kind = "cubic_lattice"
+nx = 3
+ny = 3
+nz = 3
+diameter = 54e-6
+material = "bronze"
+settle = false
+
+[impact]
+speed = 0.6
+diameter = 54e-6
+material = "bronze"
+offset = [27e-6, 27e-6]
+height = 1e-7
+"""
+
+
+def test_run_export_and_plots(tmp_path, capsys, taichi_runtime):
+    path = tmp_path / "scene.toml"
+    path.write_text(textwrap.dedent(SCENE.format(capacity=16)))
+    out = tmp_path / "run"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--checkpoint-every", "100"]) == 0
+    assert cli.main(["export", str(out), str(tmp_path / "state.vtu")]) == 0
+    mesh = meshio.read(tmp_path / "state.vtu")
+    assert mesh.points.shape == (28, 3) and "ejected" in mesh.point_data
+    assert cli.main(["plot", "fig5", str(out), "--out", str(tmp_path / "fig5.png")]) == 0
+    assert (tmp_path / "fig5.png").stat().st_size > 1000
+
+
+def test_fig10_plot_from_results_table(tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "results.csv").write_text(
+        "impact.speed,impact.offset,run_id,status,ejected_count,stuck,rebound_speed,wall_time_s,error\n"
+        "0.2,\"[0.0, 0.0]\",0000-a,ok,0,true,,1.0,\n0.2,\"[1e-5, 0.0]\",0001-b,ok,1,false,0.05,1.0,\n"
+        "1.2,\"[0.0, 0.0]\",0002-c,ok,2,false,0.2,1.0,\n")
+    from taichi_dem.plot import read_results, speed_table
+
+    table = speed_table(read_results(sweep))
+    assert table[0][:2] == (0.2, 0.5) and table[1][:2] == (1.2, 2.0)
+    assert cli.main(["plot", "fig10", str(sweep), "--out", str(tmp_path / "fig10.png")]) == 0
+    assert (tmp_path / "fig10.png").exists()
+
+
+def test_neighbour_overflow_is_an_error_with_the_count_needed(tmp_path, capsys, taichi_runtime):
+    path = tmp_path / "scene.toml"
+    path.write_text(textwrap.dedent(SCENE.format(capacity=2)))
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "needs" in err and "simulation.neighbour_capacity" in err

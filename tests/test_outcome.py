@@ -1,0 +1,90 @@
+"""Ejection counting on constructed states with known answers, and the paper's two lattice cases."""
+
+import numpy as np
+import pytest
+
+from taichi_dem.outcome import EjectionCounter
+
+R = 27e-6
+M = 7.4e-10
+TOP = 5.4e-4
+G = (0.0, 0.0, -9.81)
+
+
+def _counter(n, gravity=G):
+    return EjectionCounter(TOP, incident=n - 1, impact_speed=0.6, gravity=gravity, names={"incident": n - 1},
+                           mass=np.full(n, M))
+
+
+def _update(counter, position, velocity, n_contacts, touched=True):
+    n = len(position)
+    return counter.update(1e-6, np.asarray(position, float), np.asarray(velocity, float), np.full(n, R),
+                          np.full(n, M), np.asarray(n_contacts), touched)
+
+
+def test_free_particle_flying_away_counts():
+    c = _counter(2)
+    decided = _update(c, [[0, 0, TOP - R], [0, 0, TOP + 2 * R]], [[0, 0, 0], [0, 0, 0.5]], [1, 0])
+    assert decided and c.summary()["ejected_count"] == 1
+    assert c.summary()["incident"]["stuck"] is False
+    assert c.summary()["incident"]["rebound_speed"] == pytest.approx(0.5)
+
+
+def test_resting_particle_does_not_count():
+    c = _counter(2)
+    decided = _update(c, [[0, 0, TOP - R], [0, 0, TOP + R]], [[0, 0, 0], [0, 0, 1e-4]], [1, 1])
+    assert decided and c.summary()["ejected_count"] == 0 and c.summary()["incident"]["stuck"]
+
+
+def test_particle_stuck_by_adhesion_does_not_count():
+    """In contact and moving up slowly (vibrating on its adhesive contact): not ejected."""
+    c = _counter(2)
+    _update(c, [[0, 0, TOP - R], [0, 0, TOP + R]], [[0, 0, 0], [0, 0, 0.03]], [1, 1])
+    assert c.summary()["ejected_count"] == 0
+
+
+def test_too_slow_to_rise_a_diameter_does_not_count():
+    c = _counter(2)
+    v = 0.9 * np.sqrt(2 * 9.81 * 2 * R)                 # rise below one diameter
+    _update(c, [[0, 0, TOP - R], [0, 0, TOP + 1.5 * R]], [[0, 0, 0], [0, 0, v]], [1, 0])
+    assert c.summary()["ejected_count"] == 0
+
+
+def test_without_gravity_any_upward_speed_counts():
+    c = _counter(2, gravity=(0.0, 0.0, 0.0))
+    _update(c, [[0, 0, TOP - R], [0, 0, TOP + 1.5 * R]], [[0, 0, 0], [0, 0, 1e-3]], [1, 0])
+    assert c.summary()["ejected_count"] == 1
+
+
+def test_rising_out_of_a_hollow_is_followed_to_the_surface():
+    """Below the surface, free, rising fast enough and nothing in the way: counted, with the
+    speed it will have at the surface (v^2 = v0^2 - 2 g climb)."""
+    c = _counter(2)
+    z = TOP - 0.5 * R                                  # lowest point 1.5 R below the surface
+    v0 = 0.1
+    decided = _update(c, [[5 * R, 0, TOP - R], [0, 0, z]], [[0, 0, 0], [0, 0, v0]], [1, 0])
+    assert decided
+    record = c.summary()["ejected"][0]
+    assert record["predicted"]
+    assert record["speed"] == pytest.approx(np.sqrt(v0 ** 2 - 2 * 9.81 * 1.5 * R), rel=1e-9)
+
+
+def test_blocked_path_is_not_predicted():
+    c = _counter(2)
+    decided = _update(c, [[0, 0, TOP + 1.5 * R], [0, 0, TOP - 0.5 * R]], [[0, 0, 0], [0, 0, 0.1]], [0, 0])
+    assert not decided and c.summary()["ejected_count"] == 0
+
+
+@pytest.mark.parametrize("speed,stuck", [(0.2, True), (0.6, False)])
+def test_paper_lattice_cases(speed, stuck, taichi_runtime):
+    """The paper's numerical cases (10x10x10 bronze lattice, landing in the hollow, at the
+    case files' dt): sticks at 0.2 m/s, rebounds at 0.6 m/s."""
+    from pathlib import Path
+
+    from taichi_dem import Simulation, load_scene
+
+    case = Path(__file__).resolve().parent.parent / "cases" / f"paper_lattice_v{speed}.toml"
+    s = Simulation(load_scene(case)).run()
+    assert s["outcome"]["decided"]
+    assert s["outcome"]["incident"]["stuck"] is stuck
+    assert s["outcome"]["ejected_count"] == (0 if stuck else 1)
