@@ -7,9 +7,13 @@ paper ("one particle evolves" = the incident rebounds); `stuck` = the incident i
 Once ejected, a particle stays counted; its speed and direction are those at detection.
 
 Decision rule: the outcome is decided once the incident has touched the bed and every particle
-is either ejected, in free flight towards ejection, or quiet: its kinetic energy is below
-DECIDE_ENERGY_FRACTION of the incident's impact energy. (Per particle, not summed: elastic waves
-keep ringing through a lattice of barely-yielded contacts, but spread over many particles they
+is either ejected, in free flight towards ejection, or quiet. Quiet means its free energy --
+kinetic + elastic stored in its contacts + adhesion potential (negative), pair energies split
+half and half -- is below DECIDE_ENERGY_FRACTION of the incident's impact energy: it cannot
+spring free, since what its contacts would give back does not pay for pulling them apart (the
+paper model's stick criterion, 2/5 F* (delta* - delta_p) < F_adh delta*, per particle). Kinetic
+energy alone is not enough: at the turning point of a rebound it is zero. (Per particle, not
+summed: elastic waves keep ringing through a lattice, but spread over many particles they
 cannot lift one out of the bed.) A particle in free flight (no contacts, moving up,
 lowest point still below the top surface, e.g. rising out of a hollow) is followed along its
 parabola through the quiet bed: if the path is clear it meets the ejection criterion when its
@@ -27,7 +31,8 @@ DECIDE_ENERGY_FRACTION = 0.01
 PATH_SAMPLES = 16
 
 RULE = (f"decided when the incident has touched the bed and every particle is ejected, in clear free flight "
-        f"to ejection, or quiet (kinetic energy below {DECIDE_ENERGY_FRACTION} x the incident's impact energy)")
+        f"to ejection, or quiet (kinetic + elastic + adhesion energy below {DECIDE_ENERGY_FRACTION} x the "
+        f"incident's impact energy)")
 
 
 class EjectionCounter:
@@ -76,8 +81,9 @@ class EjectionCounter:
                     return None                   # something is in the way: keep simulating
         return self._record(i, time + tau, v_top, predicted=True)
 
-    def update(self, time, position, velocity, radius, mass, n_contacts, incident_touched):
-        """Count new ejections; return True once the outcome is decided."""
+    def update(self, time, position, velocity, radius, mass, n_contacts, incident_touched, free_energy=None):
+        """Count new ejections; return True once the outcome is decided. `free_energy` (J, per
+        particle): kinetic + elastic + adhesion; kinetic alone if not given (no contacts)."""
         if self.decided_time is not None:
             return True
         for i in np.nonzero(self._meets_criterion(position, velocity, radius, n_contacts))[0]:
@@ -87,11 +93,12 @@ class EjectionCounter:
         if not (incident_touched or self.incident in self.ejected):
             return False
         kinetic = 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity)
+        energy = kinetic if free_energy is None else free_energy
         quiet = np.ones(len(radius), dtype=bool)
         quiet[list(self.ejected)] = False
         flying = quiet & (n_contacts == 0) & (velocity[:, 2] > 0.0)
         threshold = DECIDE_ENERGY_FRACTION * self.impact_energy
-        if np.any(kinetic[quiet & ~flying] >= threshold):
+        if np.any(energy[quiet & ~flying] >= threshold):
             return False
         tree = None
         predicted = {}
@@ -102,7 +109,7 @@ class EjectionCounter:
                 predicted[int(i)] = record
         left = quiet.copy()
         left[list(predicted)] = False
-        if np.any(kinetic[left] >= threshold):
+        if np.any(energy[left] >= threshold):
             return False
         self.ejected.update(predicted)
         self.decided_time = time

@@ -185,8 +185,11 @@ class Simulation:
         st = self.engine.state
         incident = self.counter.incident
         touched = int(st.first_contact_step[incident]) >= 0
+        parts = st.energy.to_numpy()           # fresh: _check_energy ran the energy kernel this chunk
+        free_energy = parts[:, 0] + parts[:, 1] + parts[:, 2]
         return self.counter.update(self.steps_done * self.dt, st.position.to_numpy(), st.velocity.to_numpy(),
-                                   self.assembly.radius, self.assembly.mass, st.n_contacts.to_numpy(), touched)
+                                   self.assembly.radius, self.assembly.mass, st.n_contacts.to_numpy(), touched,
+                                   free_energy)
 
     # ------------------------------------------------------------------ helpers
     @property

@@ -88,3 +88,21 @@ def test_paper_lattice_cases(speed, stuck, taichi_runtime):
     assert s["outcome"]["decided"]
     assert s["outcome"]["incident"]["stuck"] is stuck
     assert s["outcome"]["ejected_count"] == (0 if stuck else 1)
+
+
+def test_turning_point_of_a_rebound_is_not_quiet():
+    """At full compression the incident is at rest, but its contacts hold more elastic energy than
+    adhesion binds: it will spring back, so nothing is decided yet."""
+    c = _counter(2)
+    impact_energy = 0.5 * M * 0.6 ** 2
+    position = [[0, 0, TOP - R], [0, 0, TOP + R]]
+    still = [[0, 0, 0], [0, 0, 0]]
+    assert not _update_energy(c, position, still, [1, 1], [0.0, 0.3 * impact_energy])
+    assert _update_energy(c, position, still, [1, 1], [0.0, -0.3 * impact_energy])   # bound: stuck
+    assert c.summary()["incident"]["stuck"]
+
+
+def _update_energy(counter, position, velocity, n_contacts, free_energy):
+    n = len(position)
+    return counter.update(1e-6, np.asarray(position, float), np.asarray(velocity, float), np.full(n, R),
+                          np.full(n, M), np.asarray(n_contacts), True, np.asarray(free_energy, float))
