@@ -62,7 +62,7 @@ def _container_walls(bed, material, floor, side_walls):
     walls = []
     if floor:
         walls.append(WallSpec(point=(0.0, 0.0, float(bed.box_min[2])), normal=(0.0, 0.0, 1.0), material=material))
-    if side_walls and not bed.periodic:
+    if side_walls:
         lo, hi = bed.box_min, bed.box_max
         for axis in (0, 1):
             n_lo = [0.0, 0.0, 0.0]
@@ -132,6 +132,9 @@ def assemble(scene: Scene) -> Assembly:
     bed_info = {}
     if scene.bed is not None:
         bed = _bed_from_spec(scene)
+        if bed.periodic:
+            raise SceneError("bed.periodic = true: the simulator has no periodic boundaries; use a walled bed "
+                             "(periodic = false), or periodic beds with taichi-dem pack only")
         start = len(radii)
         positions.extend(map(tuple, bed.positions))
         velocities.extend([(0.0, 0.0, 0.0)] * bed.n)
