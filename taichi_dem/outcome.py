@@ -62,6 +62,8 @@ class EjectionCounter:
         """Ejection record if particle i, flying freely, clears the top surface along a clear path."""
         r, x, v = radius[i], position[i], velocity[i]
         climb = self.bed_top - (x[2] - r)
+        if climb <= 0.0:
+            return None                           # above the surface already: the criterion itself decides
         if self.g > 0.0:
             disc = v[2] ** 2 - 2.0 * self.g * climb
             if disc < 0.0:
@@ -102,7 +104,7 @@ class EjectionCounter:
             return False
         tree = None
         predicted = {}
-        for i in np.nonzero(flying & (kinetic >= threshold))[0]:
+        for i in np.nonzero(flying)[0]:          # however slow: a slow rebound still counts
             tree = tree or cKDTree(position)
             record = self._flight_to_surface(int(i), time, position, velocity, radius, tree)
             if record is not None:

@@ -106,3 +106,11 @@ def _update_energy(counter, position, velocity, n_contacts, free_energy):
     n = len(position)
     return counter.update(1e-6, np.asarray(position, float), np.asarray(velocity, float), np.full(n, R),
                           np.full(n, M), np.asarray(n_contacts), True, np.asarray(free_energy, float))
+
+
+def test_slow_rebound_below_the_quiet_threshold_still_counts():
+    """e = 0.08: the rebounding incident carries under 1 % of the impact energy, but it flies out."""
+    c = _counter(2)
+    v = 0.08 * 0.6
+    assert _update(c, [[5 * R, 0, TOP - R], [0, 0, TOP - 0.9 * R]], [[0, 0, 0], [0, 0, v]], [1, 0])
+    assert not c.summary()["incident"]["stuck"]
