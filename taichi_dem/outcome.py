@@ -14,8 +14,12 @@ spring free, since what its contacts would give back does not pay for pulling th
 paper model's stick criterion, 2/5 F* (delta* - delta_p) < F_adh delta*, per particle). Kinetic
 energy alone is not enough: at the turning point of a rebound it is zero. (Per particle, not
 summed: elastic waves keep ringing through a lattice, but spread over many particles they
-cannot lift one out of the bed.) A particle in free flight (no contacts, moving up,
-lowest point still below the top surface, e.g. rising out of a hollow) is followed along its
+cannot lift one out of the bed.) A particle without contacts is judged by its flight: rising
+out of a hollow with a clear path it is counted (below); falling, or too slow to rise a
+diameter above the surface, it cannot be ejected by its own flight (a rattler dropping through
+a pore, the incident falling back), and only a blocked flight with energy to spare keeps the
+run going. A particle rising in free flight
+with its lowest point still below the top surface (out of a hollow, say) is followed along its
 parabola through the quiet bed: if the path is clear it meets the ejection criterion when its
 lowest point crosses the top surface, and is counted with the speed and time it will have there
 (`"predicted": true`); this saves simulating a flight that nothing can disturb.
@@ -58,20 +62,21 @@ class EjectionCounter:
             free &= vz * vz / (2.0 * self.g) >= 2.0 * radius
         return free
 
-    def _flight_to_surface(self, i, time, position, velocity, radius, tree):
-        """Ejection record if particle i, flying freely, clears the top surface along a clear path."""
+    def _flight(self, i, time, position, velocity, radius, tree):
+        """Where the free flight of particle i leads: ("ejects", record), ("cannot", None) when
+        gravity turns it back first or it falls, or ("blocked", None) when something is in the way."""
         r, x, v = radius[i], position[i], velocity[i]
         climb = self.bed_top - (x[2] - r)
+        if v[2] <= 0.0:
+            return "cannot", None
         if climb <= 0.0:
-            return None                           # above the surface already: the criterion itself decides
+            return "cannot", None                 # above the surface: the criterion itself has said no
         if self.g > 0.0:
             disc = v[2] ** 2 - 2.0 * self.g * climb
-            if disc < 0.0:
-                return None                       # falls back before clearing the surface
+            if disc < 0.0 or disc / (2.0 * self.g) < 2.0 * r:
+                return "cannot", None             # turns back below the surface or too slow there
             tau = (v[2] - math.sqrt(disc)) / self.g
             v_top = np.array([v[0], v[1], math.sqrt(disc)])
-            if v_top[2] ** 2 / (2.0 * self.g) < 2.0 * r:
-                return None
         else:
             tau = climb / v[2]
             v_top = v.copy()
@@ -80,8 +85,8 @@ class EjectionCounter:
             p = x + v * t + np.array([0.0, 0.0, -0.5 * self.g * t * t])
             for j in tree.query_ball_point(p, reach):
                 if j != i and np.linalg.norm(position[j] - p) < r + radius[j]:
-                    return None                   # something is in the way: keep simulating
-        return self._record(i, time + tau, v_top, predicted=True)
+                    return "blocked", None
+        return "ejects", self._record(i, time + tau, v_top, predicted=True)
 
     def update(self, time, position, velocity, radius, mass, n_contacts, incident_touched, free_energy=None):
         """Count new ejections; return True once the outcome is decided. `free_energy` (J, per
@@ -96,23 +101,21 @@ class EjectionCounter:
             return False
         kinetic = 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity)
         energy = kinetic if free_energy is None else free_energy
-        quiet = np.ones(len(radius), dtype=bool)
-        quiet[list(self.ejected)] = False
-        flying = quiet & (n_contacts == 0) & (velocity[:, 2] > 0.0)
         threshold = DECIDE_ENERGY_FRACTION * self.impact_energy
-        if np.any(energy[quiet & ~flying] >= threshold):
-            return False
+        pending = np.ones(len(radius), dtype=bool)
+        pending[list(self.ejected)] = False
+        free = pending & (n_contacts == 0)
+        if np.any(energy[pending & ~free] >= threshold):
+            return False                          # a particle in contact can still spring free
         tree = None
         predicted = {}
-        for i in np.nonzero(flying)[0]:          # however slow: a slow rebound still counts
+        for i in np.nonzero(free)[0]:
             tree = tree or cKDTree(position)
-            record = self._flight_to_surface(int(i), time, position, velocity, radius, tree)
-            if record is not None:
+            verdict, record = self._flight(int(i), time, position, velocity, radius, tree)
+            if verdict == "ejects":
                 predicted[int(i)] = record
-        left = quiet.copy()
-        left[list(predicted)] = False
-        if np.any(energy[left] >= threshold):
-            return False
+            elif verdict == "blocked" and energy[i] >= threshold:
+                return False                      # it will hit something: keep simulating
         self.ejected.update(predicted)
         self.decided_time = time
         return True
