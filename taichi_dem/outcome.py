@@ -14,11 +14,9 @@ spring free, since what its contacts would give back does not pay for pulling th
 paper model's stick criterion, 2/5 F* (delta* - delta_p) < F_adh delta*, per particle). Kinetic
 energy alone is not enough: at the turning point of a rebound it is zero. (Per particle, not
 summed: elastic waves keep ringing through a lattice, but spread over many particles they
-cannot lift one out of the bed.) A particle without contacts is judged by its flight: rising
-out of a hollow with a clear path it is counted (below); falling, or too slow to rise a
-diameter above the surface, it cannot be ejected by its own flight (a rattler dropping through
-a pore, the incident falling back), and only a blocked flight with energy to spare keeps the
-run going. A particle rising in free flight
+cannot lift one out of the bed.) A particle without contacts that is not on a clear
+flight to ejection (below) is held to the same energy bound: one falling into a pore with energy
+to spare will hit something and may bounce, so the run goes on. A particle rising in free flight
 with its lowest point still below the top surface (out of a hollow, say) is followed along its
 parabola through the quiet bed: if the path is clear it meets the ejection criterion when its
 lowest point crosses the top surface, and is counted with the speed and time it will have there
@@ -63,18 +61,16 @@ class EjectionCounter:
         return free
 
     def _flight(self, i, time, position, velocity, radius, tree):
-        """Where the free flight of particle i leads: ("ejects", record), ("cannot", None) when
-        gravity turns it back first or it falls, or ("blocked", None) when something is in the way."""
+        """Ejection record if particle i, rising freely from below the surface, clears it along a
+        clear path with the speed to rise a diameter; None otherwise."""
         r, x, v = radius[i], position[i], velocity[i]
         climb = self.bed_top - (x[2] - r)
-        if v[2] <= 0.0:
-            return "cannot", None
-        if climb <= 0.0:
-            return "cannot", None                 # above the surface: the criterion itself has said no
+        if v[2] <= 0.0 or climb <= 0.0:
+            return None                           # falling, or above the surface (the criterion decides)
         if self.g > 0.0:
             disc = v[2] ** 2 - 2.0 * self.g * climb
             if disc < 0.0 or disc / (2.0 * self.g) < 2.0 * r:
-                return "cannot", None             # turns back below the surface or too slow there
+                return None                       # turns back below the surface or too slow there
             tau = (v[2] - math.sqrt(disc)) / self.g
             v_top = np.array([v[0], v[1], math.sqrt(disc)])
         else:
@@ -85,8 +81,8 @@ class EjectionCounter:
             p = x + v * t + np.array([0.0, 0.0, -0.5 * self.g * t * t])
             for j in tree.query_ball_point(p, reach):
                 if j != i and np.linalg.norm(position[j] - p) < r + radius[j]:
-                    return "blocked", None
-        return "ejects", self._record(i, time + tau, v_top, predicted=True)
+                    return None                   # something is in the way
+        return self._record(i, time + tau, v_top, predicted=True)
 
     def update(self, time, position, velocity, radius, mass, n_contacts, incident_touched, free_energy=None):
         """Count new ejections; return True once the outcome is decided. `free_energy` (J, per
@@ -111,11 +107,11 @@ class EjectionCounter:
         predicted = {}
         for i in np.nonzero(free)[0]:
             tree = tree or cKDTree(position)
-            verdict, record = self._flight(int(i), time, position, velocity, radius, tree)
-            if verdict == "ejects":
+            record = self._flight(int(i), time, position, velocity, radius, tree)
+            if record is not None:
                 predicted[int(i)] = record
-            elif verdict == "blocked" and energy[i] >= threshold:
-                return False                      # it will hit something: keep simulating
+            elif energy[i] >= threshold:
+                return False                      # it will hit something with energy to spare
         self.ejected.update(predicted)
         self.decided_time = time
         return True
