@@ -2,6 +2,7 @@
 
     python benchmarks/bench_engine.py              # both scenes, 1 and 2 threads
     python benchmarks/bench_engine.py --quick      # fewer steps
+    python benchmarks/bench_engine.py --effects-table   # cost of each effect on scene (a), 1 thread
 
 (a) the paper's 10x10x10 lattice of 54 um bronze spheres on a floor, hit by one sphere at
     0.6 m/s, Hertz + gravity + friction, dt = 1e-9 s, 20,000 steps;
@@ -67,6 +68,27 @@ def child(args):
     print("RESULT " + json.dumps(result))
 
 
+EFFECT_LISTS = ("hertz", "hertz,gravity", "hertz,gravity,friction", "hertz,gravity,friction,plasticity",
+                "hertz,gravity,friction,plasticity,adhesion")
+
+
+def _child_result(side, steps, threads, effects):
+    out = subprocess.run([sys.executable, __file__, "--child", "--side", str(side), "--steps", str(steps),
+                          "--threads", str(threads), "--effects", effects], capture_output=True, text=True, cwd=ROOT)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    if not line:
+        raise RuntimeError(out.stderr[-2000:])
+    return json.loads(line[0][7:])
+
+
+def effects_table(steps):
+    print("| effects | particle-steps/s (1 thread, best of 3) |")
+    print("|---|---|")
+    for effects in EFFECT_LISTS:
+        best = max(_child_result(10, steps, 1, effects)["particle_steps_per_s"] for _ in range(3))
+        print(f"| {effects.replace(',', ', ')} | {best:.3g} |")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
@@ -76,9 +98,14 @@ def main():
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--effects", default="hertz,gravity,friction")
     p.add_argument("--only", choices=("small", "large"), default=None)
+    p.add_argument("--effects-table", action="store_true",
+                   help="particle-steps/s of scene (a) for growing effect lists")
     args = p.parse_args()
     if args.child:
         child(args)
+        return
+    if args.effects_table:
+        effects_table(2000 if args.quick else 20000)
         return
     cases = [("a: 10x10x10 lattice + incident", 10, 2000 if args.quick else 20000),
              ("b: 46^3 lattice + incident", 46, 50 if args.quick else 500)]
@@ -89,14 +116,7 @@ def main():
     print(f"{'scene':34s} {'threads':>7s} {'N':>7s} {'steps':>6s} {'step s':>8s} {'p-steps/s':>10s}  profile")
     for label, side, steps in cases:
         for threads in (1, 2):
-            out = subprocess.run([sys.executable, __file__, "--child", "--side", str(side), "--steps", str(steps),
-                                  "--threads", str(threads), "--effects", args.effects],
-                                 capture_output=True, text=True, cwd=ROOT)
-            line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
-            if not line:
-                print(out.stderr[-2000:])
-                continue
-            r = json.loads(line[0][7:])
+            r = _child_result(side, steps, threads, args.effects)
             prof = ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in r["profile_s_per_call"].items())
             print(f"{label:34s} {threads:7d} {r['n']:7d} {r['steps']:6d} {r['step_time_s']:8.3f} "
                   f"{r['particle_steps_per_s']:10.3g}  {r['execution']}; {r['neighbour_builds']} builds; {prof}")
