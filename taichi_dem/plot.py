@@ -17,7 +17,8 @@ from pathlib import Path
 from .errors import SceneError
 from .output import atomic_write_with
 
-# Paper Fig. 9a-d: impact speed (m/s, mean, SD) at which 0, 1, 2, 3 particles were ejected.
+# Paper Fig. 9a-d: number ejected (the rebounding incident counts as one) and the impact speed
+# (m/s, mean and SD) at which it was observed.
 EXPERIMENT_BANDS = ((0, 0.24, 0.07), (1, 0.52, 0.22), (2, 1.27, 0.23), (3, 1.73, 0.17))
 
 
@@ -91,7 +92,7 @@ def plot_fig10(sweep_dir, out, speed_key="impact.speed"):
     table = speed_table(read_results(sweep_dir), speed_key)
     fig, ax = plt.subplots(figsize=(6, 4))
     for count, mean, sd in EXPERIMENT_BANDS:
-        ax.errorbar([mean], [count + 1 if count else 0], xerr=[sd], fmt="s", color="gray", capsize=4,
+        ax.errorbar([mean], [count], xerr=[sd], fmt="s", color="gray", capsize=4,
                     label="experiment (Fig. 9)" if count == 0 else None)
     if table:
         speeds = [r[0] for r in table]
