@@ -32,6 +32,3 @@ class Guard:
         code = key % 8
         rest = key // 8
         return rest // self.n, rest % self.n, code
-
-    def reset(self):
-        self.key[None] = NO_TRIP

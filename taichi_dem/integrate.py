@@ -34,7 +34,6 @@ class Integrator:
         self.neighbours = neighbours
         self.guard = guard
         self.max_step_displacement = max_step_displacement
-        self.evaluates_after_drift = scheme == "velocity_verlet"
 
     @ti.func
     def _drift(self, i, velocity, dt, step):

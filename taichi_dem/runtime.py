@@ -33,8 +33,3 @@ def init(precision="f64", threads=None, arch="cpu"):
     ti.init(**kwargs)
     _initialised = wanted
 
-
-def real_type(precision):
-    import taichi as ti
-
-    return ti.f64 if precision == "f64" else ti.f32

@@ -134,13 +134,6 @@ class Scene:
     base_dir: str = "."
     raw: dict = field(default_factory=dict, compare=False, repr=False)
 
-    def material(self, name: str) -> Material:
-        return self.materials[name]
-
-    @property
-    def has(self):
-        return frozenset(self.simulation.effects)
-
 
 # ----------------------------------------------------------------------------- helpers
 

@@ -13,7 +13,6 @@ import taichi as ti
 class ParticleState:
     def __init__(self, n, real, has_friction=False):
         self.n = n
-        vec3 = ti.types.vector(3, real)
         self.position = ti.Vector.field(3, real, n)            # m
         self.velocity = ti.Vector.field(3, real, n)            # m/s
         self.force = ti.Vector.field(3, real, n)               # N, sum of all forces at the last evaluation
@@ -34,7 +33,6 @@ class ParticleState:
         if has_friction:
             self.friction_force = ti.Vector.field(3, real, n)  # N, friction part of `force`
         self.energy = ti.Vector.field(5, real, n)              # J: kinetic, elastic, adhesion, gravity, plastic(active)
-        self._vec3 = vec3
 
     def load(self, position, velocity, radius, mass, fixed, material):
         self.position.from_numpy(np.ascontiguousarray(position))
