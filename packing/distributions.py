@@ -35,7 +35,21 @@ def _require_generator(rng):
     return rng
 
 
-class LogNormal:
+class _FromMoments:
+    """Mean and standard deviation of the diameter [m] from the raw moments ``moment(k)``."""
+
+    @property
+    def mean(self):
+        """Arithmetic mean diameter [m]."""
+        return self.moment(1)
+
+    @property
+    def std(self):
+        """Standard deviation of the diameter [m]."""
+        return math.sqrt(max(self.moment(2) - self.moment(1) ** 2, 0.0))
+
+
+class LogNormal(_FromMoments):
     """Log-normal number distribution of diameters, optionally truncated at +-truncation sigma."""
 
     name = "lognormal"
@@ -69,16 +83,6 @@ class LogNormal:
         kept = ndtr(high) - ndtr(low)
         shifted = ndtr(high - k * self.sigma) - ndtr(low - k * self.sigma)
         return float(math.exp(k * self.mu + 0.5 * (k * self.sigma) ** 2) * shifted / kept)
-
-    @property
-    def mean(self):
-        """Arithmetic mean diameter [m]."""
-        return self.moment(1)
-
-    @property
-    def std(self):
-        """Standard deviation of the diameter [m]."""
-        return math.sqrt(max(self.moment(2) - self.moment(1) ** 2, 0.0))
 
     def sample(self, n, rng):
         """``n`` diameters [m] drawn with the Generator ``rng``."""
@@ -140,7 +144,7 @@ class Monodisperse:
         return {"name": self.name, "weighting": "number", "mean": self.mean, "std": 0.0, "diameter": self.diameter}
 
 
-class TableDistribution:
+class TableDistribution(_FromMoments):
     """A user table of diameters [m] with number weights (fractions of spheres), sampled with replacement."""
 
     name = "table"
@@ -166,14 +170,6 @@ class TableDistribution:
 
     def moment(self, k):
         return float(np.sum(self.weights * self.diameters**k))
-
-    @property
-    def mean(self):
-        return self.moment(1)
-
-    @property
-    def std(self):
-        return math.sqrt(max(self.moment(2) - self.moment(1) ** 2, 0.0))
 
     def sample(self, n, rng):
         n = require_count("n", n)
