@@ -55,3 +55,38 @@ def hertz_max_overlap(m_star, r_star, estar, v):
 
 def hertz_contact_time(m_star, r_star, estar, v):
     return 2.868266 * (m_star ** 2 / (r_star * estar ** 2 * v)) ** 0.2
+
+
+def lattice_impact(n=3, speed=0.6, end_time=2e-6, effects=("hertz", "gravity", "plasticity", "adhesion", "friction"),
+                   offset=(27e-6, 27e-6), **sections):
+    """Raw scene: a 54 um bronze sphere onto an n^3 bronze lattice (lands on top of a sphere by
+    default). `sections` merge into the tables, e.g. simulation={"dt": 1e-9}, output={...}."""
+    raw = {
+        "simulation": {"dt": "auto", "end_time": end_time, "effects": list(effects)},
+        "bed": {"kind": "cubic_lattice", "nx": n, "ny": n, "nz": n, "diameter": 54e-6, "material": "bronze"},
+        "impact": {"speed": speed, "diameter": 54e-6, "material": "bronze", "offset": list(offset), "height": 1e-7},
+    }
+    for name, table in sections.items():
+        raw.setdefault(name, {}).update(table)
+    return raw
+
+
+def _toml_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def write_scene(path, raw):
+    """Write a raw scene of plain tables (no arrays of tables) as a TOML file; returns the path."""
+    lines = []
+    for name, table in raw.items():
+        lines.append(f"[{name}]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+        lines.append("")
+    path.write_text("\n".join(lines))
+    return path

@@ -4,39 +4,16 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from builders import lattice_impact, write_scene
+
 ROOT = Path(__file__).resolve().parent.parent
 
-SCENE = """
-[simulation]
-dt = "auto"
-end_time = 2.1e-6
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-stop_when_decided = false
-
-[bed]
-kind = "cubic_lattice"
-nx = 3
-ny = 3
-nz = 3
-diameter = 54e-6
-material = "bronze"
-
-[impact]
-speed = 0.6
-diameter = 54e-6
-material = "bronze"
-offset = [27e-6, 27e-6]
-height = 1e-7
-
-[output]
-track_every = 10
-frames_every = 200
-"""
+SCENE = lattice_impact(end_time=2.1e-6, simulation={"stop_when_decided": False},
+                       output={"track_every": 10, "frames_every": 200})
 
 
 def _cli(*args, **kw):
@@ -53,8 +30,7 @@ def _final_state(out):
 
 
 def test_resume_is_bit_identical(tmp_path):
-    scene = tmp_path / "scene.toml"
-    scene.write_text(textwrap.dedent(SCENE))
+    scene = write_scene(tmp_path / "scene.toml", SCENE)
     full, part = tmp_path / "full", tmp_path / "part"
     r = _cli("run", str(scene), "--out", str(full), "--threads", "2", "--quiet", "--checkpoint-every", "400")
     assert r.returncode == 0, r.stderr
@@ -87,8 +63,7 @@ def test_resume_is_bit_identical(tmp_path):
 def test_frames_read_back_with_meshio(tmp_path):
     import meshio
 
-    scene = tmp_path / "scene.toml"
-    scene.write_text(textwrap.dedent(SCENE))
+    scene = write_scene(tmp_path / "scene.toml", SCENE)
     out = tmp_path / "out"
     r = _cli("run", str(scene), "--out", str(out), "--quiet", "--set", "simulation.end_time=9e-7")
     assert r.returncode == 0, r.stderr

@@ -1,11 +1,11 @@
 """pack, export and plot from the command line; neighbour-row overflow is reported, not lost."""
 
 import json
-import textwrap
 
 import meshio
 import numpy as np
 
+from builders import lattice_impact, write_scene
 from taichi_dem import cli
 
 
@@ -27,34 +27,14 @@ def test_pack_random_refuses_impossible_porosity(tmp_path, capsys):
     assert not (tmp_path / "b.npz").exists()
 
 
-SCENE = """
-[simulation]
-dt = "auto"
-end_time = 3e-6
-effects = ["hertz", "plasticity"]
-neighbour_capacity = {capacity}
-
-[bed]
-kind = "cubic_lattice"
-nx = 3
-ny = 3
-nz = 3
-diameter = 54e-6
-material = "bronze"
-settle = false
-
-[impact]
-speed = 0.6
-diameter = 54e-6
-material = "bronze"
-offset = [27e-6, 27e-6]
-height = 1e-7
-"""
+def _scene(tmp_path, capacity):
+    return write_scene(tmp_path / "scene.toml", lattice_impact(
+        end_time=3e-6, effects=("hertz", "plasticity"), simulation={"neighbour_capacity": capacity},
+        bed={"settle": False}))
 
 
 def test_run_export_and_plots(tmp_path, capsys, taichi_runtime):
-    path = tmp_path / "scene.toml"
-    path.write_text(textwrap.dedent(SCENE.format(capacity=16)))
+    path = _scene(tmp_path, 16)
     out = tmp_path / "run"
     assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--checkpoint-every", "100"]) == 0
     assert cli.main(["export", str(out), str(tmp_path / "state.vtu")]) == 0
@@ -80,8 +60,7 @@ def test_fig10_plot_from_results_table(tmp_path):
 
 
 def test_neighbour_overflow_is_an_error_with_the_count_needed(tmp_path, capsys, taichi_runtime):
-    path = tmp_path / "scene.toml"
-    path.write_text(textwrap.dedent(SCENE.format(capacity=2)))
+    path = _scene(tmp_path, 2)
     assert cli.main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "needs" in err and "simulation.neighbour_capacity" in err

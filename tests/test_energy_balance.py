@@ -1,37 +1,14 @@
 """The summary's energy closes: initial = final + dissipated (plastic + friction)."""
 
-import textwrap
+from builders import lattice_impact, write_scene
 
-import pytest
-
-SCENE = """
-[simulation]
-dt = "auto"
-end_time = 1.5e-6
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
-[bed]
-kind = "cubic_lattice"
-nx = 10
-ny = 10
-nz = 10
-diameter = 54e-6
-material = "bronze"
-
-[impact]
-speed = 1.0
-diameter = 54e-6
-material = "bronze"
-offset = [27e-6, 27e-6]
-height = 1e-7
-"""
+SCENE = lattice_impact(n=10, speed=1.0, end_time=1.5e-6)
 
 
 def test_lattice_impact_all_effects_energy_closes(tmp_path, taichi_runtime):
     from taichi_dem import Simulation, load_scene
 
-    path = tmp_path / "scene.toml"
-    path.write_text(textwrap.dedent(SCENE))
+    path = write_scene(tmp_path / "scene.toml", SCENE)
     s = Simulation(load_scene(path, ["bed.settle=false"])).run()
     assert s["n_particles"] == 1001
     e = s["energy"]

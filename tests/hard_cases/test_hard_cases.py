@@ -6,48 +6,24 @@ import math
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from builders import BRONZE, GLASS, e_star, floor, hertz_max_overlap, scene, sphere, sphere_mass
+from builders import (BRONZE, e_star, floor, hertz_max_overlap, lattice_impact, scene, sphere, sphere_mass,
+                      write_scene)
 
 ROOT = Path(__file__).resolve().parents[2]
 D = 54e-6
 
-LATTICE = """
-[simulation]
-dt = "auto"
-end_time = {end_time}
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-stop_when_decided = false
 
-[bed]
-kind = "cubic_lattice"
-nx = {n}
-ny = {n}
-nz = {n}
-diameter = 54e-6
-material = "bronze"
-
-[impact]
-speed = {speed}
-diameter = 54e-6
-material = "bronze"
-offset = [{offset}, {offset}]
-height = 1e-7
-"""
-
-
-def _lattice_scene(tmp_path, **kw):
+def _lattice_scene(tmp_path, n=6, speed=10.0, end_time=1.5e-6):
+    """An n^3 lattice hit on top of a sphere, all five effects, run to end_time."""
     from taichi_dem import load_scene
 
-    values = dict(end_time=1.5e-6, n=6, speed=10.0, offset=27e-6)
-    values.update(kw)
-    path = tmp_path / "lattice.toml"
-    path.write_text(textwrap.dedent(LATTICE.format(**values)))
+    raw = lattice_impact(n=n, speed=speed, end_time=end_time, simulation={"stop_when_decided": False})
+    path = write_scene(tmp_path / "lattice.toml", raw)
     return path, load_scene(path)
 
 
