@@ -30,6 +30,7 @@ from .state import ENERGY_PARTS, ParticleState
 from .tracks import TrackBuffer
 from .walls import WallSet
 
+ADVANCE, START, FORCES, FINISH = range(4)     # jobs of the serial-mode kernel (`Engine._serial`)
 CONTACT_TOLERANCE = {"f64": 1e-9, "f32": 1e-5}   # touching if overlap > -tol R* (lattices touch exactly)
 
 
@@ -123,16 +124,34 @@ class Engine:
         self.tracks.sample(self.step[None])
 
     @ti.kernel
-    def advance_serial(self, n_steps: ti.i32):
+    def _serial(self, job: ti.i32, n_steps: ti.i32):
+        """Every serial-mode job in one kernel: the force code is inlined into each kernel that
+        calls it and costs about half a second of compilation per kernel, so it is compiled once.
+
+        ADVANCE: n_steps steps; START: build the rows, then forces at the current step (Verlet
+        needs a_0 before its first kick); FORCES: forces on the present rows; FINISH: complete a
+        step stopped by a row overflow, on an engine with longer rows."""
         ti.loop_config(serialize=True)
         for _ in range(n_steps):
-            if not self.guard.tripped():
-                self.integrator.before_force(self.dt[None], self.damping[None], self.step[None] + 1)
-                self._after_drift()
+            if job != ADVANCE or not self.guard.tripped():
+                if job == ADVANCE:
+                    self.integrator.before_force(self.dt[None], self.damping[None], self.step[None] + 1)
+                if job == START or (job != FORCES and self.neighbours.needs_rebuild[None] != 0):
+                    self._rebuild()
+                if not self.guard.tripped():
+                    stepping = job == ADVANCE or job == FINISH
+                    eval_step = self.step[None]
+                    if stepping:
+                        eval_step = self._eval_step()
+                    self.interactions.evaluate_forces(self.dt[None], eval_step)
+                    self.interactions.publish_contacts()
+                    if stepping:
+                        self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1)
+                        self.step[None] += 1
+                        self.tracks.sample(self.step[None])
 
     @ti.kernel
-    def finish_step(self):
-        """Complete a step stopped by a row overflow, on an engine with longer rows."""
+    def _finish_parallel(self):
         ti.loop_config(serialize=True)
         for _ in range(1):
             self._after_drift()
@@ -150,9 +169,23 @@ class Engine:
         self._forces_and_kick()
 
     @ti.kernel
-    def initial_forces(self):
+    def _forces_parallel(self):
         self.interactions.evaluate_forces(self.dt[None], self.step[None])
         self.interactions.publish_contacts()
+
+    def evaluate_forces(self):
+        """Forces on the present rows at the current step (after a change of state from the host)."""
+        if self.cfg.serial:
+            self._serial(FORCES, 1)
+        else:
+            self._forces_parallel()
+
+    def finish_step(self):
+        """Complete a step stopped by a row overflow, on an engine with longer rows."""
+        if self.cfg.serial:
+            self._serial(FINISH, 1)
+        else:
+            self._finish_parallel()
 
     def take_track_samples(self):
         return self.tracks.take()
@@ -160,7 +193,7 @@ class Engine:
     def advance(self, n_steps):
         """Advance n_steps (fewer if a guard trips); at most `track_buffer * track_every` per call."""
         if self.cfg.serial:
-            self.advance_serial(n_steps)
+            self._serial(ADVANCE, n_steps)
             return
         for _ in range(n_steps):
             if self.verlet:
@@ -175,8 +208,11 @@ class Engine:
 
     def start(self):
         """First neighbour build and force evaluation (Verlet needs a_0 before its first kick)."""
+        if self.cfg.serial:
+            self._serial(START, 1)
+            return
         self.rebuild()
-        self.initial_forces()
+        self._forces_parallel()
 
     def warm_up(self):
         """Compile the stepping kernels outside the timed loop; returns the steps this took (0 or 1).
@@ -184,7 +220,7 @@ class Engine:
         Taichi compiles on first call; a serial chunk of 0 steps compiles without stepping, the
         parallel kernels can only be compiled by taking one real step."""
         if self.cfg.serial:
-            self.advance_serial(0)
+            self._serial(ADVANCE, 0)
             return 0
         self.advance(1)
         return 1

@@ -763,7 +763,7 @@ def load_prepared(sim, extras):
                 for c, w in enumerate(walls):
                     value[ids, cap + w] = wall_values[:, c]
             field.from_numpy(value)
-    engine.initial_forces()
+    engine.evaluate_forces()
     report = dict(extras["preparation"] or {})
     report["method"] = "file"
     report["loaded_from"] = sim.scene.bed.path or sim.scene.bed.prepared
