@@ -6,7 +6,10 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
-os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", str(Path(__file__).resolve().parent.parent / ".ti_cache"))
+# One Taichi cache per test worker (pytest-xdist runs two): processes sharing a cache contend for
+# its lock and skip writing it. Subprocesses started by the tests inherit the variable.
+os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", str(Path(__file__).resolve().parent.parent / ".ti_cache"
+                                                        / os.environ.get("PYTEST_XDIST_WORKER", "main")))
 
 THREADS = 2
 

@@ -97,7 +97,6 @@ def test_gravity_makes_it_no_longer_binary():
 def _env():
     env = dict(os.environ)
     env["TI_SKIP_VERSION_CHECK"] = "ON"
-    env["TI_OFFLINE_CACHE_FILE_PATH"] = str(REPO / ".ti_cache")
     return env
 
 

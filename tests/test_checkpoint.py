@@ -23,7 +23,7 @@ ROTATING = lattice_impact(end_time=2.1e-6, effects=("hertz", "gravity", "plastic
 
 
 def _cli(*args, **kw):
-    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON", TI_OFFLINE_CACHE_FILE_PATH=str(ROOT / ".ti_cache"))
+    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
     return subprocess.run([sys.executable, "-m", "taichi_dem.cli", *args], cwd=ROOT, env=env, capture_output=True,
                           text=True, **kw)
 

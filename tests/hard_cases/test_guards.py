@@ -41,7 +41,7 @@ def _run(tmp_path, dt, integrator="velocity_verlet", extra=()):
     path = tmp_path / "scene.toml"
     path.write_text(textwrap.dedent(SCENE.format(dt=dt, integrator=integrator)))
     out = tmp_path / "out"
-    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON", TI_OFFLINE_CACHE_FILE_PATH=str(ROOT / ".ti_cache"))
+    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
     r = subprocess.run([sys.executable, "-m", "taichi_dem.cli", "run", str(path), "--out", str(out), "--quiet",
                         *extra], cwd=ROOT, env=env, capture_output=True, text=True)
     return r, out

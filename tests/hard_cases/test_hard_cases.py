@@ -180,7 +180,7 @@ def test_resting_bed_under_gravity_and_adhesion_stays_put(tmp_path, taichi_runti
 
 
 def _cli(*args):
-    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON", TI_OFFLINE_CACHE_FILE_PATH=str(ROOT / ".ti_cache"))
+    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
     return subprocess.run([sys.executable, "-m", "taichi_dem.cli", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True)
 
