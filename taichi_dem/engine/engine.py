@@ -8,9 +8,11 @@ Two execution modes share every `ti.func`:
   a pair evaluates it.
 
 Forces are gathered per particle, never scattered with float atomics, so results are
-bit-reproducible for a given thread count. The engine knows no effect by name: the registry
-(`physics.effects`) tells which laws fill the contact model's slots, which coefficients the pair
-table holds and which fields the contact history keeps.
+bit-reproducible for a given thread count. A bed with periodic sides (`period` set) wraps
+positions at each neighbour build and takes the minimum image of pair separations
+(engine/periodic.py); a walled scene compiles none of it. The engine knows no effect by name: the
+registry (`physics.effects`) tells which laws fill the contact model's slots, which coefficients
+the pair table holds and which fields the contact history keeps.
 """
 
 from dataclasses import dataclass, replace
@@ -26,6 +28,7 @@ from .integrate import TRIP_CAPACITY, Integrator
 from .interactions import Interactions
 from .neighbours import NeighbourList
 from .pair_table import PairTable
+from .periodic import PeriodicBox
 from .state import ENERGY_PARTS, ParticleState
 from .tracks import TrackBuffer
 from .walls import WallSet
@@ -52,9 +55,15 @@ class EngineConfig:
     n_tracked: int = 0
     track_every: int = 10
     track_buffer: int = 256        # samples held on the device between host reads
+    period: tuple = ()             # (LX, LY) m of a periodic bed; () = walled
+    period_origin: tuple = ()      # (x, y) m, the periodic box's lower corner
 
     def has(self, effect):
         return effect in self.effects
+
+    @property
+    def periodic(self):
+        return bool(self.period)
 
 
 @ti.data_oriented
@@ -71,8 +80,10 @@ class Engine:
         self.model = ContactModel(cfg.effects, self.pairs, CONTACT_TOLERANCE[cfg.precision])
         self.state = ParticleState(cfg.n, real, self.model.has_tangential, self.model.has_rotation)
         self.walls = WallSet(walls, wall_material, real)
+        self.periodic = cfg.periodic
+        self.box = PeriodicBox(cfg.n, cfg.period_origin, cfg.period) if cfg.periodic else None
         self.neighbours = NeighbourList(cfg.n, cfg.capacity, cfg.skin, cfg.cell_size, cfg.grid_origin,
-                                        cfg.grid_dims, real, with_mirror=cfg.serial)
+                                        cfg.grid_dims, real, with_mirror=cfg.serial, box=self.box)
         self.has_history = bool(history)
         self.history = ContactHistory(history, cfg.n, cfg.capacity, self.walls.n, real) if history else None
         self.guard = Guard(cfg.n)
@@ -81,9 +92,9 @@ class Engine:
                                      cfg.max_step_displacement, self.model.has_tangential, self.model.has_rotation)
         self.interactions = Interactions(self.state, self.neighbours, self.walls, self.model, self.history,
                                          self.guard, self.gravity, has_body_gravity, cfg.serial,
-                                         cfg.max_overlap_ratio, real)
+                                         cfg.max_overlap_ratio, real, self.box)
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
-                                  self.model.has_rotation)
+                                  self.model.has_rotation, self.box)
         self.verlet = cfg.integrator == "velocity_verlet"
         self.dt = ti.field(real, ())
         self.damping = ti.field(real, ())         # 1/s, settling only
@@ -95,6 +106,8 @@ class Engine:
     def _rebuild(self):
         if ti.static(self.has_history):
             self.history.save(self.neighbours)
+        if ti.static(self.periodic):
+            self.box.wrap(self.state.position)
         self.neighbours.build(self.state.position, self.state.radius)
         if self.neighbours.needed_capacity[None] > self.cfg.capacity:
             # Rows were cut short: stop before they are used; `grown` continues from here.
@@ -264,6 +277,8 @@ class Engine:
             fields["neighbours.mirror"] = self.neighbours.mirror
         if self.history is not None:
             fields.update(self.history.checkpoint_fields())
+        if self.box is not None:
+            fields["periodic.image"] = self.box.image
         fields.update({"step": self.step, "dt": self.dt, "damping": self.damping, "gravity": self.gravity,
                        "guard.key": self.guard.key})
         return fields
@@ -307,6 +322,8 @@ class Engine:
             self.state.last_contact_end_step[i] = -1
             self.state.dissipated_plastic[i] = 0.0
             self.state.dissipated_friction[i] = 0.0
+        if ti.static(self.periodic):
+            self.box.reset_images()
         self.step[None] = 0
 
     # ------------------------------------------------------------------ diagnostics

@@ -12,8 +12,9 @@
     inverse_inertia_sum      1/I1 + 1/I2 (1/(kg m^2); 0 without rotation)
 
 Seen from the other body of a pair, the scalars are the same and the vectors exactly negated, so
-the two sides' forces cancel bit for bit. The struct is built with the run's precision (a type
-made at import would freeze Taichi's default before `ti.init`, f32).
+the two sides' forces cancel bit for bit. With periodic sides the separation x_j - x_i is the
+minimum image (engine/periodic.py), which keeps that exact negation. The struct is built with the
+run's precision (a type made at import would freeze Taichi's default before `ti.init`, f32).
 """
 
 import taichi as ti
@@ -22,9 +23,11 @@ from ..physics.effects.rotation import SolidSphere
 
 @ti.data_oriented
 class Geometry:
-    def __init__(self, state, walls, real, has_rotation):
+    def __init__(self, state, walls, real, has_rotation, box=None):
         self.state = state
         self.walls = walls
+        self.box = box                      # engine.periodic.PeriodicBox, or None (walled)
+        self.periodic = box is not None
         self.has_rotation = has_rotation
         vec3 = ti.types.vector(3, real)
         self.type = ti.types.struct(overlap=real, normal=vec3, reduced_radius=real, relative_velocity=vec3,
@@ -41,6 +44,8 @@ class Geometry:
     def pair(self, i, j, x_i, v_i, r_i, inverse_mass_i):
         state = self.state
         d = state.position[j] - x_i
+        if ti.static(self.periodic):
+            d = self.box.minimum_image(d)
         distance_sq = d.dot(d)
         r_j = state.radius[j]
         normal = ti.math.vec3(0.0, 0.0, 1.0)

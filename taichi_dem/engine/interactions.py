@@ -26,7 +26,7 @@ from .integrate import TRIP_OVERLAP
 @ti.data_oriented
 class Interactions:
     def __init__(self, state, neighbours, walls, model, history, guard, gravity, has_gravity, pair_once,
-                 max_overlap_ratio, real):
+                 max_overlap_ratio, real, box=None):
         self.state = state
         self.neighbours = neighbours
         self.walls = walls
@@ -40,7 +40,9 @@ class Interactions:
         self.has_contacts = model.has_contacts
         self.pair_once = pair_once and model.has_contacts
         self.has_rotation = model.has_rotation
-        self.geometry = Geometry(state, walls, real, model.has_rotation)
+        self.geometry = Geometry(state, walls, real, model.has_rotation, box)
+        self.box = box                          # engine.periodic.PeriodicBox, or None (walled)
+        self.periodic = box is not None
         self.max_overlap_ratio = max_overlap_ratio
         self.n = state.n
         if self.pair_once:
@@ -252,7 +254,10 @@ class Interactions:
                     rotational = 0.5 * w.dot(w) / self.state.inverse_inertia[i]
             gravity = 0.0
             if ti.static(self.has_gravity):
-                gravity = Gravity.energy(self.state.mass[i], self.gravity[None], x_i, self.state.position_initial[i])
+                x_path = x_i
+                if ti.static(self.periodic):    # measured along the path, not across the wrap
+                    x_path = self.box.unwrapped(i, x_i)
+                gravity = Gravity.energy(self.state.mass[i], self.gravity[None], x_path, self.state.position_initial[i])
             elastic = 0.0
             spring = 0.0
             adhesion = 0.0

@@ -6,6 +6,10 @@ rebuilt when some particle has moved more than skin/2 since the last build, so n
 appear between two builds. Cells are at least 2 r_max + skin wide; a particle outside the grid is
 clamped into the border cell, which keeps neighbouring particles in neighbouring cells.
 
+With periodic sides (`engine/periodic.py`) the grid spans exactly one period in x and y, in at
+least three cells each way, and wraps: the cells beyond the last are the first ones. The engine
+wraps positions into the box just before each build, and separations take the minimum image.
+
 Order is deterministic: particles are binned by a serial counting sort in id order and cells are
 visited in a fixed order, so a row lists its partners in the same order on any thread count.
 A row lists the partners with a higher id first (`owned_count[i]` of them: i owns those pairs),
@@ -22,19 +26,34 @@ import math
 import numpy as np
 import taichi as ti
 
+from ..scene.periodic import MIN_PERIOD_CELLS
+
 MAX_CELLS_PER_PARTICLE = 8   # coarsen the grid rather than allocate many empty cells
 
 
-def grid_geometry(position, radius, skin, walls=()):
-    """Cell size, origin and dimensions covering the particles (and a margin) on the host."""
+def grid_geometry(position, radius, skin, walls=(), period=None):
+    """Cell size, origin and dimensions covering the particles (and a margin) on the host.
+
+    `period` (scene.periodic.LateralPeriod): x and y cover exactly one period, origin at the box,
+    floor(L / cell size) cells each way but at least MIN_PERIOD_CELLS (the scene refuses a period
+    too small for that many cells of 2 r_max + skin)."""
     cell_size = 2.0 * float(np.max(radius)) + skin
     lo = position.min(axis=0) - cell_size
     hi = position.max(axis=0) + cell_size
-    dims = np.maximum(np.ceil((hi - lo) / cell_size).astype(int), 1)
+
+    def dims_for(size):
+        dims = np.maximum(np.ceil((hi - lo) / size).astype(int), 1)
+        if period is not None:
+            dims[:2] = np.maximum(np.floor(np.asarray(period.period) / size).astype(int), MIN_PERIOD_CELLS)
+        return dims
+
+    dims = dims_for(cell_size)
     limit = MAX_CELLS_PER_PARTICLE * len(radius) + 64
-    while int(np.prod(dims)) > limit:
+    while int(np.prod(dims)) > limit and (period is None or dims[2] > 1 or max(dims[:2]) > MIN_PERIOD_CELLS):
         cell_size *= 1.25
-        dims = np.maximum(np.ceil((hi - lo) / cell_size).astype(int), 1)
+        dims = dims_for(cell_size)
+    if period is not None:
+        lo[:2] = period.origin
     return cell_size, tuple(float(v) for v in lo), tuple(int(d) for d in dims)
 
 
@@ -49,9 +68,14 @@ def capacity_bound(radius, skin):
 
 @ti.data_oriented
 class NeighbourList:
-    def __init__(self, n, capacity, skin, cell_size, origin, dims, real, with_mirror=False):
+    def __init__(self, n, capacity, skin, cell_size, origin, dims, real, with_mirror=False, box=None):
         self.n = n
         self.with_mirror = with_mirror
+        self.box = box                                # engine.periodic.PeriodicBox, or None (walled)
+        self.periodic = box is not None
+        self.cell_width = (cell_size,) * 3            # m; with periodic sides the cells span the period exactly
+        if self.periodic:
+            self.cell_width = (box.period[0] / dims[0], box.period[1] / dims[1], cell_size)
         self.rebuild_distance_sq = (0.5 * skin) ** 2
         self.capacity = capacity
         self.skin = skin
@@ -77,7 +101,7 @@ class NeighbourList:
     def cell_coords(self, position):
         c = ti.Vector([0, 0, 0])
         for d in ti.static(range(3)):
-            k = ti.cast(ti.floor((position[d] - self.origin[d]) / self.cell_size), ti.i32)
+            k = ti.cast(ti.floor((position[d] - self.origin[d]) / self.cell_width[d]), ti.i32)
             c[d] = ti.min(ti.max(k, 0), self.dims[d] - 1)
         return c
 
@@ -118,12 +142,16 @@ class NeighbourList:
             for higher in range(2):          # partners with a higher id first, then the lower ones
                 for dx, dy, dz in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):
                     c = home + ti.Vector([dx, dy, dz])
-                    inside = 0 <= c[0] < self.dims[0] and 0 <= c[1] < self.dims[1] and 0 <= c[2] < self.dims[2]
-                    if inside:
+                    if ti.static(self.periodic):       # x and y wrap; three or more cells: no cell twice
+                        c[0] = (c[0] + self.dims[0]) % self.dims[0]
+                        c[1] = (c[1] + self.dims[1]) % self.dims[1]
+                    if 0 <= c[0] < self.dims[0] and 0 <= c[1] < self.dims[1] and 0 <= c[2] < self.dims[2]:
                         cell = self.cell_index(c)
                         for s in range(self.cell_start[cell], self.cell_start[cell + 1]):
                             j = self.cell_particles[s]
                             d = position[j] - x_i
+                            if ti.static(self.periodic):
+                                d = self.box.minimum_image(d)
                             reach = r_i + radius[j] + self.skin
                             if (j > i) == (higher == 0) and j != i and d.dot(d) < reach * reach:
                                 if count < self.capacity:

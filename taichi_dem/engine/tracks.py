@@ -1,7 +1,8 @@
 """Samples of the tracked particles, buffered on the device between host reads.
 
 One sample per tracked particle every `every` steps; the columns are defined once here (the
-angular velocity only with rotation).
+angular velocity only with rotation). With periodic sides the position is the path continued
+across the boundary (x + image L, engine/periodic.py), so a track never jumps by a period.
 """
 
 import numpy as np
@@ -13,8 +14,10 @@ SPIN_COLUMNS = ("wx", "wy", "wz")
 
 @ti.data_oriented
 class TrackBuffer:
-    def __init__(self, state, n_tracked, every, buffer, real, has_rotation=False):
+    def __init__(self, state, n_tracked, every, buffer, real, has_rotation=False, box=None):
         self.state = state
+        self.box = box
+        self.periodic = box is not None
         self.has_rotation = has_rotation
         self.columns = COLUMNS + (SPIN_COLUMNS if has_rotation else ())
         self.n_tracked = n_tracked
@@ -33,6 +36,8 @@ class TrackBuffer:
                 for t in range(self.n_tracked):
                     i = self.ids[t]
                     x = self.state.position[i]
+                    if ti.static(self.periodic):
+                        x = self.box.unwrapped(i, x)
                     v = self.state.velocity[i]
                     if ti.static(self.has_rotation):
                         w = self.state.angular_velocity[i]

@@ -1,0 +1,47 @@
+"""Scenes without periodic sides compile and run exactly as before periodic boundaries existed.
+
+The periodic code is compiled in only for periodic beds (`ti.static` on the frozen engine
+configuration), so a walled scene's kernels are the ones they were. This golden test pins that: a
+lattice impact with every contact effect (the tangential spring, rotation and rolling resistance, so
+every history and geometry path runs), in both execution modes, hashed bit for bit. The digests were
+recorded before the periodic code was added (same machine, 2 threads) with this very function;
+regenerate them with `python -c "import test_walled_unchanged as t; print(t.digests())"` from
+tests/periodic with tests/ on the path, and only for a change that is meant to alter walled results.
+"""
+
+import hashlib
+
+import pytest
+
+from builders import lattice_impact
+from taichi_dem import scene_from_dict
+
+ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "rotation", "rolling_resistance")
+RECORDED = {"serial": "fa3db8b84d3a461a", "parallel": "d0e2677e06e3ce59"}
+
+
+def digest(execution):
+    from taichi_dem import Simulation
+
+    raw = lattice_impact(end_time=1e-6, effects=ROTATING, simulation={"execution": execution},
+                         bed={"settle": False}, materials={"bronze": {"rolling_friction": 0.05}})
+    sim = Simulation(scene_from_dict(raw))
+    sim.run()
+    state = sim.engine.state
+    h = hashlib.sha256()
+    for name in ("position", "velocity", "force", "angular_velocity", "torque"):
+        h.update(getattr(state, name).to_numpy().tobytes())
+    h.update(sim.engine.history.value.tangential_displacement.to_numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def digests():
+    from taichi_dem.engine import runtime
+
+    runtime.init("f64", threads=2)
+    return {execution: digest(execution) for execution in RECORDED}
+
+
+@pytest.mark.parametrize("execution", sorted(RECORDED))
+def test_walled_lattice_impact_is_bit_identical_to_before(execution, taichi_runtime):
+    assert digest(execution) == RECORDED[execution]
