@@ -20,7 +20,9 @@ to spare will hit something and may bounce, so the run goes on. A particle risin
 with its lowest point still below the top surface (out of a hollow, say) is followed along its
 parabola through the quiet bed: if the path is clear it meets the ejection criterion when its
 lowest point crosses the top surface, and is counted with the speed and time it will have there
-(`"predicted": true`); this saves simulating a flight that nothing can disturb.
+(`"predicted": true`); this saves simulating a flight that nothing can disturb. With periodic
+sides the path is checked against every lateral image of the bed (scene/periodic.py), so a
+flight that crosses the boundary meets what lies beyond it. Ejection itself concerns z alone.
 A run stops once decided when `simulation.stop_when_decided` is true; otherwise ejections go on
 being counted to the end (a particle counted once stays counted). A run that ends undecided says
 why (`undecided_reason`: the first particle still able to move on, and its energy).
@@ -40,8 +42,9 @@ RULE = (f"decided when the incident has touched the bed and every particle is ej
 
 
 class EjectionCounter:
-    def __init__(self, bed_top, incident, impact_speed, gravity, names, mass):
+    def __init__(self, bed_top, incident, impact_speed, gravity, names, mass, period=None):
         self.bed_top = bed_top
+        self.period = period        # scene.periodic.LateralPeriod, or None (walled)
         self.incident = incident
         self.impact_speed = impact_speed
         self.g = max(-float(gravity[2]), 0.0)
@@ -63,7 +66,18 @@ class EjectionCounter:
             free &= vz * vz / (2.0 * self.g) >= 2.0 * radius
         return free
 
-    def _flight(self, i, time, position, velocity, radius, tree):
+    def _obstacles(self, position, radius):
+        """(tree, centres, index) of the spheres a flight can meet: the positions themselves, or with
+        periodic sides every image within reach of the box."""
+        if self.period is None:
+            centres, index = position, np.arange(len(position))
+        else:
+            lo, hi = self.period.box()
+            reach = 2.0 * float(radius.max())
+            centres, index = self.period.images(position, lo - reach, hi + reach)
+        return cKDTree(centres), centres, index
+
+    def _flight(self, i, time, position, velocity, radius, obstacles):
         """Ejection record if particle i, rising freely from below the surface, clears it along a
         clear path with the speed to rise a diameter; None otherwise."""
         r, x, v = radius[i], position[i], velocity[i]
@@ -80,10 +94,14 @@ class EjectionCounter:
             tau = climb / v[2]
             v_top = v.copy()
         reach = r + float(radius.max())
+        tree, centres, index = obstacles
         for t in np.linspace(0.0, tau, PATH_SAMPLES):
             p = x + v * t + np.array([0.0, 0.0, -0.5 * self.g * t * t])
-            for j in tree.query_ball_point(p, reach):
-                if j != i and np.linalg.norm(position[j] - p) < r + radius[j]:
+            if self.period is not None:
+                p = self.period.wrap(p[None, :])[0][0]
+            for k in tree.query_ball_point(p, reach):
+                j = index[k]
+                if j != i and np.linalg.norm(centres[k] - p) < r + radius[j]:
                     return None                   # something is in the way
         return self._record(i, time + tau, v_top, predicted=True)
 
@@ -110,11 +128,11 @@ class EjectionCounter:
             self.undecided_reason = (f"particle {i} (in contact) still holds {energy[i]:.3g} J of kinetic + elastic "
                                      f"+ adhesion energy, >= {threshold:.3g} J")
             return False
-        tree = None
+        obstacles = None
         predicted = {}
         for i in np.nonzero(free)[0]:
-            tree = tree or cKDTree(position)
-            record = self._flight(int(i), time, position, velocity, radius, tree)
+            obstacles = obstacles or self._obstacles(position, radius)
+            record = self._flight(int(i), time, position, velocity, radius, obstacles)
             if record is not None:
                 predicted[int(i)] = record
             elif energy[i] >= threshold:          # it will hit something with energy to spare

@@ -19,6 +19,7 @@ from ..io import checkpoint
 from ..engine import runtime
 from ..scene.assembly import assemble, incident_start
 from ..scene.parse import loaded_preparation
+from ..scene.periodic import LateralPeriod
 from . import settle as settling
 from ..errors import GuardTrip, SceneError
 from ..engine.neighbours import capacity_bound, grid_geometry
@@ -51,6 +52,7 @@ class Simulation:
         sim = scene.simulation
         asm = assemble(scene)
         self.assembly = asm
+        self.period = LateralPeriod.of_bed(asm.bed_info)      # None: no periodic sides
         self.assembly_s = time.perf_counter() - self.wall_start     # includes building (packing) a bed
         self.t_rayleigh, self.t_contact = critical_times(asm.radius, asm.mass, asm.material_index, asm.materials,
                                                          asm.wall_material_index, asm.velocity)
@@ -62,7 +64,7 @@ class Simulation:
         capacity = sim.neighbour_capacity or capacity_bound(asm.radius, skin)
         if resume is not None:
             capacity = resume[0]["neighbours.partner"].shape[1]     # the rows may have grown
-        cell_size, origin, dims = grid_geometry(asm.position, asm.radius, skin)
+        cell_size, origin, dims = grid_geometry(asm.position, asm.radius, skin, period=self.period)
         serial = sim.execution == "serial" or (sim.execution == "auto" and asm.n < SERIAL_BELOW)
         self.tracked_names = list(asm.names)
         out = scene.output
@@ -73,7 +75,8 @@ class Simulation:
             serial=serial, capacity=capacity, skin=skin, cell_size=cell_size, grid_origin=origin, grid_dims=dims,
             n_materials=len(asm.materials), max_overlap_ratio=scene.guards.max_overlap_ratio,
             max_step_displacement=scene.guards.max_step_displacement, n_tracked=len(self.tracked_names),
-            track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)))
+            track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)),
+            period=self.period.period if self.period else (), period_origin=self.period.origin if self.period else ())
         engine = Engine(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects))
         engine.state.load(asm.position, asm.velocity, asm.radius, asm.mass, asm.fixed, asm.material_index,
                           asm.angular_velocity)
@@ -161,7 +164,7 @@ class Simulation:
         if incident is not None:
             centre = asm.bed_info["centre"]
             position, velocity = incident_start(self.scene.impact, centre, positions, radii,
-                                                asm.bed_info["box_min"][2])
+                                                asm.bed_info["box_min"][2], self.period)
             engine.state.position[incident] = position
             engine.state.velocity[incident] = velocity
             engine.state.inverse_mass[incident] = 1.0 / asm.mass[incident]
@@ -176,7 +179,7 @@ class Simulation:
             return None
         return EjectionCounter(self.assembly.bed_top, incident, self.scene.impact.speed,
                                self.scene.simulation.gravity if "gravity" in self.scene.simulation.effects
-                               else (0.0, 0.0, 0.0), self.assembly.names, self.assembly.mass)
+                               else (0.0, 0.0, 0.0), self.assembly.names, self.assembly.mass, self.period)
 
     def _update_outcome(self):
         if self.counter is None:
@@ -204,11 +207,24 @@ class Simulation:
     def steps_done(self):
         return int(self.engine.step[None])
 
+    def path_positions(self):
+        """Positions (m) along each sphere's path: with periodic sides continued across the boundary
+        (x + image L), as tracks.csv and the summary give them."""
+        position = self.engine.state.position.to_numpy()
+        if self.period is None:
+            return position
+        return self.period.unwrapped(position, self.engine.box.image.to_numpy())
+
+    def box_positions(self):
+        """Positions (m) as frames show them: with periodic sides wrapped into the box."""
+        position = self.engine.state.position.to_numpy()
+        return position if self.period is None else self.period.wrap(position)[0]
+
     def _record_tracks_at_start(self):
         if not self.tracked_names:
             return
         st = self.engine.state
-        pos, vel = st.position.to_numpy(), st.velocity.to_numpy()
+        pos, vel = self.path_positions(), st.velocity.to_numpy()
         nc, mo = st.n_contacts.to_numpy(), st.max_overlap.to_numpy()
         spin = st.angular_velocity.to_numpy() if hasattr(st, "angular_velocity") else None
         for name in self.tracked_names:
@@ -280,7 +296,7 @@ class Simulation:
         ejected = np.zeros(self.assembly.n, dtype=np.int32)
         if self.counter is not None:
             ejected[list(self.counter.ejected)] = 1
-        return frame_mesh(st.position.to_numpy(), self.assembly.radius, st.velocity.to_numpy(),
+        return frame_mesh(self.box_positions(), self.assembly.radius, st.velocity.to_numpy(),
                           st.force.to_numpy(), st.n_contacts.to_numpy(), ejected,
                           st.angular_velocity.to_numpy() if hasattr(st, "angular_velocity") else None)
 
@@ -297,7 +313,9 @@ class Simulation:
                 "scene_stem": self.scene.stem, "scene_base_dir": self.scene.base_dir, "threads": self.threads,
                 "series": series, "energy_initial": self.energy_initial, "warnings": self.warnings,
                 "settle": self.settle_report, "bed_top": self.assembly.bed_top,
-                "outcome": self.counter.state() if self.counter is not None else None}
+                "outcome": self.counter.state() if self.counter is not None else None,
+                "period": {"origin": list(self.period.origin), "period": list(self.period.period)}
+                if self.period is not None else None}
         checkpoint.save(path or Path(out_dir) / checkpoint.CHECKPOINT_NAME, self.engine.snapshot(), meta)
 
     def _restore(self, arrays, meta):
@@ -375,7 +393,7 @@ class Simulation:
     # ------------------------------------------------------------------ summary
     def tracked_summary(self):
         st = self.engine.state
-        pos, vel = st.position.to_numpy(), st.velocity.to_numpy()
+        pos, vel = self.path_positions(), st.velocity.to_numpy()
         nc, mo = st.n_contacts.to_numpy(), st.max_overlap.to_numpy()
         first, last = st.first_contact_step.to_numpy(), st.last_contact_end_step.to_numpy()
         spin = st.angular_velocity.to_numpy() if hasattr(st, "angular_velocity") else None

@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import SceneError
 from .parse import Scene, WallSpec, loaded_preparation
+from .periodic import LateralPeriod, near_pairs
 
 PLATE_MATERIAL = "press plate"   # the [bed.press] plate: the bed's (or press.material's) elasticity, no adhesion or friction
 PLATE_PARKED = 1.0               # m above the box: where the plate waits outside pressing
@@ -291,22 +291,39 @@ def _first_hit_distance(start, direction, radius, centres, radii):
     return float(np.min(s))
 
 
-def incident_start(impact, bed_centre, bed_positions, bed_radii, floor_z):
+def incident_start(impact, bed_centre, bed_positions, bed_radii, floor_z, period=None):
     """Start position and velocity of the incident: aimed at `offset` from the centre of the bed's
-    top face, `angle` degrees from the bed normal, `height` of free travel before first contact."""
+    top face, `angle` degrees from the bed normal, `height` of free travel before first contact.
+
+    With periodic sides (`period`) the aim and the start are wrapped into the box and the flight
+    meets every lateral image of the bed, so an aim next to the boundary finds the spheres across it."""
     radius = 0.5 * impact.diameter
     angle = math.radians(impact.angle)
     direction = np.array([math.sin(angle), 0.0, -math.cos(angle)])
     top = float(np.max(bed_positions[:, 2] + bed_radii))
     aim = np.array([bed_centre[0] + impact.offset[0], bed_centre[1] + impact.offset[1], top])
+    if period is not None:
+        aim = period.wrap(aim)[0][0]
     start = aim - direction * (4.0 * radius + (top - floor_z))
-    s_hit = _first_hit_distance(start, direction, radius, bed_positions, bed_radii)
+    centres, radii = bed_positions, bed_radii
+    if period is not None:
+        # the flight from the start down to the floor, beyond the aim, and the spheres it can reach
+        end = start + direction * (start[2] - floor_z + radius) / math.cos(angle)
+        reach = radius + float(np.max(bed_radii))
+        low = np.minimum(start[:2], end[:2]) - reach
+        high = np.maximum(start[:2], end[:2]) + reach
+        centres, index = period.images(bed_positions, low, high)
+        radii = bed_radii[index]
+    s_hit = _first_hit_distance(start, direction, radius, centres, radii)
     if s_hit is None:
         lo = bed_positions[:, :2].min(axis=0) - bed_centre
         hi = bed_positions[:, :2].max(axis=0) - bed_centre
         raise SceneError(f"impact.offset = {list(impact.offset)} misses the bed; aim within "
                          f"{[float(v) for v in lo]}..{[float(v) for v in hi]} of its centre")
-    return start + direction * (s_hit - impact.height), direction * impact.speed
+    position = start + direction * (s_hit - impact.height)
+    if period is not None:
+        position = period.wrap(position)[0][0]
+    return position, direction * impact.speed
 
 
 def _sphere_mass(radius, density):
@@ -346,8 +363,7 @@ def assemble(scene: Scene) -> Assembly:
             if scene.simulation.dt != "auto":
                 check_run_length(scene, n_file, scene.simulation.dt, f"simulation.dt = {scene.simulation.dt:g} s")
         if bed.periodic:
-            raise SceneError("bed.periodic = true: the simulator has no periodic boundaries; use a walled bed "
-                             "(periodic = false), or periodic beds with taichi-dem pack only")
+            _check_periodic_scene(scene)
         start = len(radii)
         positions.extend(map(tuple, bed.positions))
         velocities.extend([(0.0, 0.0, 0.0)] * bed.n)
@@ -356,7 +372,8 @@ def assemble(scene: Scene) -> Assembly:
         mats.extend([index_of[scene.bed.material]] * bed.n)
         bed_indices = np.arange(start, start + bed.n)
         bed_top = float(np.max(bed.positions[:, 2] + bed.radii))
-        side = scene.bed.side_walls if scene.bed.side_walls is not None else scene.bed.kind != "cubic_lattice"
+        side = scene.bed.side_walls if scene.bed.side_walls is not None else \
+            scene.bed.kind != "cubic_lattice" and not bed.periodic
         bed_walls = _container_walls(bed, scene.bed.material, scene.bed.floor, side)
         walls.extend(bed_walls)
         first_wall = len(walls) - len(bed_walls)
@@ -374,11 +391,12 @@ def assemble(scene: Scene) -> Assembly:
                     "box_min": [float(v) for v in bed.box_min], "box_max": [float(v) for v in bed.box_max],
                     "periodic": bool(bed.periodic), "params": getattr(bed, "params", {}),
                     "n_walls": len(bed_walls)}
+        period = LateralPeriod.of_bed(bed_info)
         if scene.impact is not None:
             names["incident"] = len(radii)
             bed_centre = 0.5 * (np.asarray(bed.box_min[:2]) + np.asarray(bed.box_max[:2]))
             start, velocity = incident_start(scene.impact, bed_centre, bed.positions, bed.radii,
-                                             float(bed.box_min[2]))
+                                             float(bed.box_min[2]), period)
             positions.append(tuple(start))
             velocities.append(tuple(velocity))
             radii.append(0.5 * scene.impact.diameter)
@@ -405,9 +423,28 @@ def assemble(scene: Scene) -> Assembly:
         bed_top=bed_top,
         bed_info=bed_info,
     )
-    check_initial_overlaps(asm, scene.guards.max_overlap_ratio)
+    period = LateralPeriod.of_bed(bed_info)
+    if period is not None:
+        skin = scene.simulation.skin if scene.simulation.skin is not None else 0.5 * float(radius.min())
+        spec = scene.bed
+        key, value = ("bed.path", repr(spec.path)) if spec.kind == "file" else \
+            ("bed.footprint", list(spec.footprint)) if spec.footprint is not None else ("bed.n", bed_info["n"])
+        period.check_wide_enough(float(radius.max()), skin, key, value)
+    check_initial_overlaps(asm, scene.guards.max_overlap_ratio, period)
     _check_auto_run_length(scene, asm)
     return asm
+
+
+def _check_periodic_scene(scene):
+    """A periodic bed has no side walls, and a scene's own walls must be floors or lids (normal +-z)."""
+    where = "the bed file is periodic" if scene.bed.kind == "file" else "bed.periodic = true"
+    if scene.bed.side_walls:
+        raise SceneError(f"bed.side_walls = true: a periodic bed has no side walls ({where}); remove "
+                         f"bed.side_walls or set it to false")
+    for k, wall in enumerate(scene.walls):
+        if wall.normal[0] != 0.0 or wall.normal[1] != 0.0:
+            raise SceneError(f"walls[{k}].normal = {list(wall.normal)} is not vertical, which periodic sides "
+                             f"cannot repeat ({where}); give walls with normal [0, 0, 1] or [0, 0, -1] only")
 
 
 def _label(asm, i):
@@ -417,14 +454,13 @@ def _label(asm, i):
     return f"particle {i}"
 
 
-def check_initial_overlaps(asm: Assembly, max_ratio):
-    """Refuse overlaps above the guard bound (overlap / R* > max_ratio) at t = 0."""
+def check_initial_overlaps(asm: Assembly, max_ratio, period=None):
+    """Refuse overlaps above the guard bound (overlap / R* > max_ratio) at t = 0 (the minimum image
+    across periodic sides)."""
     if asm.n > 1:
-        tree = cKDTree(asm.position)
-        pairs = tree.query_pairs(2.0 * float(asm.radius.max()), output_type="ndarray")
-        if len(pairs):
-            i, j = pairs[:, 0], pairs[:, 1]
-            distance = np.linalg.norm(asm.position[i] - asm.position[j], axis=1)
+        i, j, delta = near_pairs(asm.position, 2.0 * float(asm.radius.max()), period)
+        if len(i):
+            distance = np.linalg.norm(delta, axis=1)
             ri, rj = asm.radius[i], asm.radius[j]
             ratio = (ri + rj - distance) / (ri * rj / (ri + rj))
             worst = int(np.argmax(ratio))
