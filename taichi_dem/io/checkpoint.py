@@ -8,7 +8,10 @@ format version, every metadata key and its type, and every array's presence, dty
 (all per-particle arrays as long as `state.radius`, neighbour rows within range) before anything
 is read into Taichi; `check_matches` then checks it against the scene it claims to continue (the
 particle count, sizes, materials, walls, effects, precision and neighbour capacity the engine
-will allocate). Any mismatch is a one-line `SceneError` (exit 2).
+will allocate, and a periodic bed's box). Any mismatch is a one-line `SceneError` (exit 2).
+
+A run with periodic sides adds `periodic.image` (the periods each sphere has crossed, which its
+path positions in tracks.csv need) and the metadata `period` (the box: origin and period in x, y).
 """
 
 import io
@@ -46,6 +49,7 @@ PARTNER = "neighbours.partner"                            # (n, capacity) int32
 MIRROR = "neighbours.mirror"                              # (n, capacity) int32, serial (pair-once) runs only
 HISTORY_PREFIX = "history."                               # one (n, capacity + walls) array per history field
 GUARD = "guard.key"                                       # () int64
+IMAGE = "periodic.image"                                  # (n, 2) int32, periodic beds only: periods crossed
 REQUIRED = (*PARTICLE_VECTORS, *PARTICLE_REALS, *PARTICLE_INTS, *SCALAR_INTS, *SCALAR_REALS, GRAVITY, PARTNER,
             GUARD)
 ENERGY_KEYS = ("kinetic", "elastic", "adhesion", "gravity", "dissipated_plastic", "dissipated_friction")
@@ -99,6 +103,10 @@ def load(path):
                          f"it was written by another version of taichi-dem")
     _check_meta(path, meta)
     _check_arrays(path, arrays)
+    if (IMAGE in arrays) != (meta.get("period") is not None):
+        raise SceneError(f"'{path}': the checkpoint {'has' if IMAGE in arrays else 'lacks'} '{IMAGE}' but its "
+                         f"metadata {'lacks' if IMAGE in arrays else 'has'} a periodic box; the file is damaged "
+                         f"or foreign")
     _check_outcome(path, meta, len(arrays["state.radius"]))
     return arrays, meta
 
@@ -136,6 +144,19 @@ def _check_meta(path, meta):
     need("outcome", lambda v: v is None or (isinstance(v, dict) and isinstance(v.get("ejected"), dict)
                                             and (v.get("decided_time") is None or _is_number(v["decided_time"]))),
          "an outcome table or null")
+    if "period" in meta:                  # written by runs with periodic sides (null otherwise)
+        need("period", lambda v: v is None or (isinstance(v, dict) and set(v) == {"origin", "period"} and all(
+            isinstance(v[k], list) and len(v[k]) == 2 and all(_is_number(c) and math.isfinite(c) for c in v[k])
+            for k in ("origin", "period")) and min(v["period"]) > 0.0),
+             "null or a table of the periodic box's origin and period (two numbers each, periods positive)")
+
+
+def period_of(meta):
+    """The checkpoint's periodic box as scene.periodic.LateralPeriod, or None (walled)."""
+    from ..scene.periodic import LateralPeriod
+
+    box = meta.get("period")
+    return None if box is None else LateralPeriod(origin=tuple(box["origin"]), period=tuple(box["period"]))
 
 
 def _frame_list(v):
@@ -191,6 +212,8 @@ def _check_arrays(path, arrays):
         check(FRICTION, (n, 3), real)
     if MIRROR in arrays:
         check(MIRROR, (n, capacity), np.int32)
+    if IMAGE in arrays:
+        check(IMAGE, (n, 2), np.int32)
     present = [key in arrays for key in (*ROTATION_VECTORS, *ROTATION_REALS)]
     if any(present) and not all(present):
         bad((*ROTATION_VECTORS, *ROTATION_REALS)[present.index(False)], "is missing (the rotation state is partial)")
@@ -238,11 +261,12 @@ def _check_outcome(path, meta, n):
                              f"the file is damaged or foreign")
 
 
-def check_matches(path, arrays, scene, assembly, capacity):
+def check_matches(path, arrays, scene, assembly, capacity, meta=None):
     """Refuse a checkpoint that is not a state of `scene` as the engine will allocate it (`assembly` from
     scene.assembly.assemble, `capacity` the least neighbour-row length the run starts with; rows may
     have grown since)."""
     from ..physics.effects import history_fields, slot_laws
+    from ..scene.periodic import LateralPeriod
 
     def bad(problem, fix="resume only a run folder written by taichi-dem run from this scene"):
         raise SceneError(f"'{path}': {problem}; {fix}")
@@ -281,6 +305,12 @@ def check_matches(path, arrays, scene, assembly, capacity):
         if arrays[key].shape[1] != rows + len(assembly.walls):
             bad(f"the checkpoint's '{key}' has {arrays[key].shape[1] - rows} wall columns but the scene has "
                 f"{len(assembly.walls)} walls")
+    period = LateralPeriod.of_bed(assembly.bed_info)
+    if (period is not None) != (IMAGE in arrays):
+        bad(f"the checkpoint {'lacks' if period is not None else 'has'} the periodic images of a bed with "
+            f"periodic sides")
+    if meta is not None and period_of(meta) != period:
+        bad(f"the checkpoint's periodic box {meta.get('period')} is not its scene's bed box")
 
 
 def load_for_resume(path):
@@ -304,5 +334,5 @@ def load_for_resume(path):
     sim = scene.simulation
     skin = sim.skin if sim.skin is not None else 0.5 * float(assembly.radius.min())
     capacity = sim.neighbour_capacity or capacity_bound(assembly.radius, skin)
-    check_matches(where, arrays, scene, assembly, capacity)
+    check_matches(where, arrays, scene, assembly, capacity, meta)
     return arrays, meta, scene

@@ -43,7 +43,11 @@ def _checkpoint_mesh(path):
     ejected = np.zeros(n, dtype=np.int32)
     if meta.get("outcome"):
         ejected[[int(k) for k in meta["outcome"]["ejected"]]] = 1
-    mesh = frame_mesh(arrays["state.position"], arrays["state.radius"], arrays["state.velocity"],
+    position = arrays["state.position"]
+    period = checkpoint.period_of(meta)
+    if period is not None:                    # as the frames show them: in the periodic box
+        position = period.wrap(position)[0]
+    mesh = frame_mesh(position, arrays["state.radius"], arrays["state.velocity"],
                       arrays["state.force"], arrays["state.n_contacts"], ejected, arrays.get("state.angular_velocity"))
     step = int(arrays["step"])
     return mesh, step, step * float(arrays["dt"])

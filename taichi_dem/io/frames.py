@@ -6,7 +6,9 @@ with point data `radius`, `velocity`, `force`, `n_contacts`, `id` and `ejected`;
 with cell data `overlap` (m), `overlap_ratio` (overlap / R*) and `hertz_force` (N, the elastic Hertz
 force 4/3 E* sqrt(R*) overlap^1.5 of that overlap: a plastic or adhesive contact carries less);
 part 2, `frames/walls.vtu`, the walls as squares (cell data `wall`, `normal`) spanning the spheres'
-extent. Each file and the index are written atomically, so a killed run leaves a readable series.
+extent. With periodic sides the spheres are shown wrapped into the box, and a contact across the
+boundary ends at the partner's image just outside it. Each file and the index are written
+atomically, so a killed run leaves a readable series.
 """
 
 from pathlib import Path
@@ -37,24 +39,31 @@ def frame_mesh(position, radius, velocity, force, n_contacts, ejected, angular_v
     return mesh
 
 
-def contact_mesh(position, radius, estar, tolerance=1e-9):
+def contact_mesh(position, radius, estar, tolerance=1e-9, period=None):
     """The contact network: a line per pair of touching spheres, by the engine's rule (overlap above
-    -tolerance x R*: 1e-9 in f64, 1e-5 in f32); `estar`: E* per pair, a function of the two index arrays."""
-    from scipy.spatial import cKDTree
+    -tolerance x R*: 1e-9 in f64, 1e-5 in f32); `estar`: E* per pair, a function of the two index arrays.
+    With periodic sides (`period`, scene.periodic.LateralPeriod) a pair touching across the boundary
+    is a line from the lower id's centre to the nearest image of the other, an extra point outside the box."""
+    from ..scene.periodic import near_pairs
 
     position = np.asarray(position, dtype=np.float64)
     radius = np.asarray(radius, dtype=np.float64)
-    pairs = cKDTree(position).query_pairs(2.0 * float(radius.max()) * (1.0 + 1e-6),
-                                                           output_type="ndarray") if len(radius) > 1 \
-        else np.zeros((0, 2), dtype=np.int64)
-    i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
-    overlap = radius[i] + radius[j] - np.linalg.norm(position[i] - position[j], axis=1)
+    i, j, delta = near_pairs(position, 2.0 * float(radius.max()) * (1.0 + 1e-6), period)
+    overlap = radius[i] + radius[j] - np.linalg.norm(delta, axis=1)
     r_star = radius[i] * radius[j] / (radius[i] + radius[j])
     touching = overlap > -tolerance * r_star
-    i, j, r_star = i[touching], j[touching], r_star[touching]
+    i, j, r_star, delta = i[touching], j[touching], r_star[touching], delta[touching]
     overlap = np.maximum(overlap[touching], 0.0)
     force = 4.0 / 3.0 * estar(i, j) * np.sqrt(r_star) * overlap ** 1.5
-    return meshio.Mesh(points=position, cells=[("line", np.stack([i, j], axis=1).astype(np.int64))],
+    points, end = position, j.astype(np.int64)
+    across = np.zeros(0, dtype=np.intp)
+    if period is not None:                # the plain difference is off the minimum image by a period
+        across = np.nonzero(np.any(np.abs(position[j] - position[i] - delta) > 0.5 * min(period.period), axis=1))[0]
+    if len(across):
+        points = np.concatenate([position, position[i[across]] + delta[across]])
+        end = end.copy()
+        end[across] = len(position) + np.arange(len(across))
+    return meshio.Mesh(points=points, cells=[("line", np.stack([i.astype(np.int64), end], axis=1))],
                        cell_data={"overlap": [overlap], "overlap_ratio": [overlap / r_star], "hertz_force": [force]})
 
 

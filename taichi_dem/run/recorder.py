@@ -90,7 +90,7 @@ def ejected_rows(sim):
     if not chosen:
         return []
     st = sim.engine.state
-    position, velocity = st.position.to_numpy(), st.velocity.to_numpy()
+    position, velocity = sim.path_positions(), st.velocity.to_numpy()
     n_contacts, max_overlap = st.n_contacts.to_numpy(), st.max_overlap.to_numpy()
     names = {i: name for name, i in sim.assembly.names.items()}
     time = sim.steps_done * sim.dt
@@ -178,7 +178,7 @@ class Recorder:
 
         sim = self.sim
         asm = sim.assembly
-        position = sim.engine.state.position.to_numpy()
+        position = sim.box_positions()
         if not hasattr(self, "_estar"):
             from ..physics.timestep import effective_modulus
 
@@ -190,7 +190,7 @@ class Recorder:
         from ..engine.engine import CONTACT_TOLERANCE
 
         tolerance = CONTACT_TOLERANCE[sim.scene.simulation.precision]
-        contacts = contact_mesh(position, asm.radius, self._estar, tolerance)
+        contacts = contact_mesh(position, asm.radius, self._estar, tolerance, sim.period)
         walls = walls_mesh(asm.walls, position, asm.radius) if asm.walls else None
         self.frames.write(sim.steps_done * sim.dt, sim._frame_mesh(), sim.steps_done, contacts, walls)
 
