@@ -29,6 +29,8 @@ The acceptance report (`acceptance`) is measured from the bed's positions and ra
 contact is a gap <= 1e-8 R* (sphere-sphere) or <= 1e-8 r (sphere-wall), the coordination Z of a
 sphere counts its wall contacts, surface spheres have z + r >= max(z + r) - one mean diameter,
 and the bulk porosity is that of `packing` (two mean diameters in from floor, side walls and top).
+A bed with periodic sides has no side walls: its pairs across the boundary count by the minimum
+image, and its bulk region spans the whole period in x and y.
 A prepared bed that fails acceptance raises `BedNotAccepted` (exit 3) naming what failed by how much.
 """
 
@@ -36,7 +38,6 @@ import math
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import GuardTrip
 from ..physics.timestep import AUTO_FRACTION
@@ -74,26 +75,25 @@ class BedNotAccepted(GuardTrip):
 
 
 # ---------------------------------------------------------------------- measurement
-def contact_counts(positions, radii, walls=()):
+def contact_counts(positions, radii, walls=(), period=None):
     """Per-sphere contact count (pairs + walls) and the pair list, from positions and radii alone.
 
-    `walls`: (point, unit normal to the spheres' side) pairs. A pair touches when its gap
-    |x_i - x_j| - (r_i + r_j) <= 1e-8 R*, a sphere touches a wall when distance - r <= 1e-8 r."""
+    `walls`: (point, unit normal to the spheres' side) pairs; `period` (scene.periodic.LateralPeriod):
+    periodic sides, pairs by the minimum image. A pair touches when its gap |x_i - x_j| - (r_i + r_j)
+    <= 1e-8 R*, a sphere touches a wall when distance - r <= 1e-8 r."""
+    from ..scene.periodic import near_pairs
+
     positions = np.asarray(positions, dtype=float)
     radii = np.asarray(radii, dtype=float)
     n = len(radii)
     z = np.zeros(n, dtype=int)
+    pairs = np.zeros((0, 2), dtype=int)
     if n > 1:
-        tree = cKDTree(positions)
-        pairs = tree.query_pairs(2.0 * float(radii.max()) * (1.0 + 1e-7), output_type="ndarray")
-    else:
-        pairs = np.zeros((0, 2), dtype=int)
-    if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        gap = np.linalg.norm(positions[i] - positions[j], axis=1) - (radii[i] + radii[j])
+        i, j, delta = near_pairs(positions, 2.0 * float(radii.max()) * (1.0 + 1e-7), period)
+        gap = np.linalg.norm(delta, axis=1) - (radii[i] + radii[j])
         reduced = radii[i] * radii[j] / (radii[i] + radii[j])
         touch = gap <= CONTACT_GAP * reduced
-        pairs = pairs[touch]
+        pairs = np.stack([i[touch], j[touch]], axis=1)
         np.add.at(z, pairs[:, 0], 1)
         np.add.at(z, pairs[:, 1], 1)
     for point, normal in walls:
@@ -123,10 +123,14 @@ def _histogram(values):
 
 
 def acceptance(positions, radii, walls, box_min, box_max, periodic=False):
-    """Coordination, surface coordination, contactless spheres and bulk porosity of a bed."""
+    """Coordination, surface coordination, contactless spheres and bulk porosity of a bed (with
+    `periodic` sides its contacts across the boundary count, by the minimum image)."""
+    from ..scene.periodic import LateralPeriod
+
     radii = np.asarray(radii, dtype=float)
     positions = np.asarray(positions, dtype=float)
-    z, pairs = contact_counts(positions, radii, walls)
+    period = LateralPeriod.of_bed({"periodic": periodic, "box_min": box_min, "box_max": box_max})
+    z, pairs = contact_counts(positions, radii, walls, period)
     tops = positions[:, 2] + radii
     mean_d = 2.0 * float(np.mean(radii))
     surface = tops >= float(tops.max()) - mean_d
@@ -640,8 +644,11 @@ def prepared_arrays(sim):
     info = asm.bed_info
     local = -np.ones(asm.n, dtype=np.int64)
     local[ids] = np.arange(len(ids))
+    positions = engine.state.position.to_numpy()[ids].astype(np.float64)
+    if sim.period is not None:
+        positions = sim.period.wrap(positions)[0]     # in the box, as the engine's next build would put them
     arrays = {
-        "positions": engine.state.position.to_numpy()[ids].astype(np.float64),
+        "positions": positions,
         "radii": asm.radius[ids].astype(np.float64),
         "box_min": np.array(info["box_min"], dtype=np.float64),
         "box_max": np.array(info["box_max"], dtype=np.float64),
