@@ -325,5 +325,5 @@ def test_ejected_tracks_follow_every_particle_that_left_the_bed(tmp_path, taichi
                                   n_contacts=Field([0, 0, 2]), max_overlap=Field([1e-7, 2e-7, 0.0]))
     sim = types.SimpleNamespace(counter=types.SimpleNamespace(ejected={0: {}, 1: {}}), tracked_names=["incident"],
                                 assembly=types.SimpleNamespace(names={"incident": 0}), engine=types.SimpleNamespace(
-                                    state=state), steps_done=400, dt=1e-9)
+                                    state=state), steps_done=400, dt=1e-9, path_positions=state.position.to_numpy)
     assert ejected_rows(sim) == [(400 * 1e-9, "particle 1", 0.0, 0.0, 2.0, 0.0, 0.0, 0.5, 0, 2e-7)]
