@@ -4,11 +4,12 @@ The bed is a 4 x 4 x 2 simple-cubic lattice of touching spheres that fills its p
 exactly, so shifting it by two spacings in x and y gives the same bed: the hollow at the box's
 corner, where four spheres meet across both boundaries, is the hollow in its middle. An oblique
 incident (30 degrees, 1 m/s, the paper's effects) aimed next to the corner hollow crosses the
-boundary on its way in; the same shot aimed next to the middle hollow never meets it. Outcome and
+boundary on its way in; the same shot aimed next to the middle hollow never meets it (with a
+skin of 2 um the wrapping grid has 3 cells a period, the fewest allowed). Outcome and
 trajectory must agree (to rounding: the spheres' ids and so the order of the sums differ). The run
 at the corner also writes frames and checkpoints: frames show the spheres in the box, tracks.csv
-follows the incident across the boundary without a jump, and a resume from its last checkpoint
-ends bit-identical.
+follows the incident across the boundary without a jump, its checkpoints carry the images, and
+(`-m slow`) a resume from its last checkpoint ends bit-identical.
 """
 
 import json
@@ -70,6 +71,7 @@ def _tracks(folder, name="incident"):
 
 def test_the_corner_shot_crosses_the_boundary(runs):
     folder, summary, sim = runs["corner"]
+    assert sim.engine.cfg.grid_dims[:2] == (3, 3)       # the fewest cells a period may have
     x = _tracks(folder)["x"]
     assert x.min() < 0.0 < x.max() or x.min() < PERIOD < x.max()   # its path goes on beyond the box...
     assert np.max(np.abs(np.diff(x))) < 1e-7  # ...without a jump of a period
@@ -112,6 +114,30 @@ def test_frames_show_the_spheres_in_the_box(runs):
     assert final[0] == pytest.approx(_tracks(folder)["x"][-1], abs=1e-7)
 
 
+def test_a_periodic_checkpoint_carries_the_images_and_the_box(runs, tmp_path):
+    from taichi_dem.errors import SceneError
+    from taichi_dem.io import checkpoint
+
+    folder, summary, sim = runs["corner"]
+    arrays, meta = checkpoint.load(folder / "final.npz")
+    np.testing.assert_array_equal(arrays["periodic.image"], sim.engine.box.image.to_numpy())
+    assert np.any(arrays["periodic.image"] != 0) and meta["period"] == {"origin": [0.0, 0.0],
+                                                                        "period": [PERIOD, PERIOD]}
+    checkpoint.check_matches(folder, arrays, sim.scene, sim.assembly, 1, meta)
+    for damage, words in ((lambda a, m: a.pop("periodic.image"), "lacks 'periodic.image'"),
+                          (lambda a, m: m.update(period={"origin": [0.0, 0.0], "period": [PERIOD, -1.0]}),
+                           "metadata 'period'")):
+        a, m = dict(arrays), json.loads(json.dumps(meta))
+        damage(a, m)
+        checkpoint.save(tmp_path / "damaged.npz", a, m)
+        with pytest.raises(SceneError, match=words):
+            checkpoint.load(tmp_path / "damaged.npz")
+    walled = {k: v for k, v in arrays.items() if k != "periodic.image"}
+    with pytest.raises(SceneError, match="lacks the periodic images"):
+        checkpoint.check_matches(folder, walled, sim.scene, sim.assembly, 1, None)
+
+
+@pytest.mark.slow
 def test_a_resumed_periodic_run_ends_bit_identical(runs, tmp_path):
     from taichi_dem.io import checkpoint
     from taichi_dem.run.simulation import resume_run

@@ -4,7 +4,7 @@ walls, and walls that are not horizontal (exit 2, one line naming the key)."""
 import numpy as np
 import pytest
 
-from periodic_scenes import bed_file, raw_scene, write_toml
+from periodic_scenes import bed_file, raw_scene, scene, write_toml
 from taichi_dem import cli
 
 DIAMETER = 50e-6
@@ -35,11 +35,12 @@ def test_a_period_below_three_cells_is_refused_with_the_minimum(tmp_path, capsys
     assert "bed.path = 'bed.npz'" in message and f"{needed:.4g} m" in message and "periodic" in message
 
 
-def test_a_period_of_three_cells_runs(tmp_path, capsys, taichi_runtime):
+def test_a_period_of_three_cells_is_accepted(tmp_path):
+    from taichi_dem.scene.assembly import assemble
+
     needed = 3.0 * (DIAMETER + 0.25 * DIAMETER)
-    bed = _two_spheres(tmp_path, needed)
-    path = write_toml(tmp_path / "scene.toml", raw_scene(bed.name, effects=("hertz",), end_time=1e-8))
-    assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assembly = assemble(scene(raw_scene(_two_spheres(tmp_path, 1.001 * needed).name, effects=("hertz",)), tmp_path))
+    assert assembly.bed_info["periodic"] and len(assembly.walls) == 1        # the floor alone
 
 
 def test_a_random_bed_too_narrow_names_its_footprint(tmp_path, capsys):

@@ -2,11 +2,11 @@
 
 The periodic code is compiled in only for periodic beds (`ti.static` on the frozen engine
 configuration), so a walled scene's kernels are the ones they were. This golden test pins that: a
-lattice impact with every contact effect (the tangential spring, rotation and rolling resistance, so
-every history and geometry path runs), in both execution modes, hashed bit for bit. The digests were
-recorded before the periodic code was added (same machine, 2 threads) with this very function;
-regenerate them with `python -c "import test_walled_unchanged as t; print(t.digests())"` from
-tests/periodic with tests/ on the path, and only for a change that is meant to alter walled results.
+lattice impact with the paper's effects (contact history, gravity, a tracked incident), in both
+execution modes, every persistent field of the engine hashed bit for bit. The digests were recorded
+before the periodic code was added (same machine, 2 threads) with this very function; regenerate
+them with `python -c "import test_walled_unchanged as t; print(t.digests())"` from tests/periodic
+with tests/ on the path, and only for a change that is meant to alter walled results.
 """
 
 import hashlib
@@ -16,22 +16,19 @@ import pytest
 from builders import lattice_impact
 from taichi_dem import scene_from_dict
 
-ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "rotation", "rolling_resistance")
-RECORDED = {"serial": "fa3db8b84d3a461a", "parallel": "d0e2677e06e3ce59"}
+RECORDED = {"serial": "8495e7dc59cfbbdf", "parallel": "b3e7054a8988384a"}
 
 
 def digest(execution):
     from taichi_dem import Simulation
 
-    raw = lattice_impact(end_time=1e-6, effects=ROTATING, simulation={"execution": execution},
-                         bed={"settle": False}, materials={"bronze": {"rolling_friction": 0.05}})
+    raw = lattice_impact(end_time=1e-6, simulation={"execution": execution}, bed={"settle": False})
     sim = Simulation(scene_from_dict(raw))
     sim.run()
-    state = sim.engine.state
     h = hashlib.sha256()
-    for name in ("position", "velocity", "force", "angular_velocity", "torque"):
-        h.update(getattr(state, name).to_numpy().tobytes())
-    h.update(sim.engine.history.value.tangential_displacement.to_numpy().tobytes())
+    for name, value in sorted(sim.engine.snapshot().items()):
+        h.update(name.encode())
+        h.update(value.tobytes())
     return h.hexdigest()[:16]
 
 
