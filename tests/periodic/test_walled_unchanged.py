@@ -39,6 +39,8 @@ def digests():
     return {execution: digest(execution) for execution in RECORDED}
 
 
-@pytest.mark.parametrize("execution", sorted(RECORDED))
+# parallel mode runs the same functions from other kernels (and equals serial mode bit for bit,
+# tests/test_contact_loop.py): slow only, to keep the default run short
+@pytest.mark.parametrize("execution", ["serial", pytest.param("parallel", marks=pytest.mark.slow)])
 def test_walled_lattice_impact_is_bit_identical_to_before(execution, taichi_runtime):
     assert digest(execution) == RECORDED[execution]
