@@ -233,11 +233,10 @@ class Simulation:
                                     *(map(float, spin[i]) if spin is not None else ())))
 
     def _collect_tracks(self):
-        for sample in self.engine.take_track_samples():
-            for t, name in enumerate(self.tracked_names):
-                row = sample[t]
-                self.track_rows.append((float(row[0]) * self.dt, name, *map(float, row[1:7]), int(row[7]),
-                                        float(row[8]), *map(float, row[9:])))
+        # tolist() converts a whole chunk at once (a tiny scene's steps are cheaper than its rows)
+        for sample in self.engine.take_track_samples().tolist():
+            for name, row in zip(self.tracked_names, sample):
+                self.track_rows.append((row[0] * self.dt, name, *row[1:7], int(row[7]), *row[8:]))
 
     @property
     def ledger(self):
