@@ -207,7 +207,7 @@ def save_bed(bed, path):
 
 # What reading a truncated, damaged or foreign file can raise, besides PackingError.
 _READ_ERRORS = (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, StopIteration, EOFError,
-                zipfile.BadZipFile, zlib.error, ElementTree.ParseError, meshio.ReadError)
+                RecursionError, zipfile.BadZipFile, zlib.error, ElementTree.ParseError, meshio.ReadError)
 
 
 def load_bed(path):

@@ -12,11 +12,11 @@ import os
 import sys
 from pathlib import Path
 
+from .engine.runtime import MAX_THREADS
 from .errors import GuardTrip, SceneError, did_you_mean
 
 # Taichi backends --arch accepts (a backend the machine lacks falls back to cpu, with Taichi's warning)
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal", "opengl", "amdgpu")
-MAX_THREADS = 1024
 
 
 class OneLineParser(argparse.ArgumentParser):

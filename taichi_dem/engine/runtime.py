@@ -10,6 +10,7 @@ import os
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
 _initialised = None   # (arch, precision, threads) of this process
+MAX_THREADS = 1024    # more CPU threads than any machine here has; Taichi would try to start them all
 
 
 def init(precision="f64", threads=None, arch="cpu"):

@@ -18,12 +18,14 @@ import io
 import json
 import math
 import numbers
+import re
 import zipfile
 import zlib
 from pathlib import Path
 
 import numpy as np
 
+from ..engine.runtime import MAX_THREADS
 from ..errors import SceneError
 from .output import atomic_write_bytes
 
@@ -93,7 +95,7 @@ def load(path):
                          f"taichi-dem run): {detail}") from None
     try:
         meta = json.loads(meta_text)
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:      # RecursionError: nested too deeply to be ours
         raise SceneError(f"'{path}': the checkpoint's metadata is not valid JSON ({_one_line(exc)}); "
                          f"the file is damaged") from None
     if not isinstance(meta, dict):
@@ -130,8 +132,8 @@ def _check_meta(path, meta):
     need("scene_raw", lambda v: isinstance(v, dict), "a scene table")
     for key in ("scene_source", "scene_stem", "scene_base_dir"):
         need(key, lambda v: isinstance(v, str), "a string")
-    need("threads", lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool) and v >= 1),
-         "a thread count or null")
+    need("threads", lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_THREADS),
+         f"a thread count (1 to {MAX_THREADS}) or null")
     need("series", lambda v: isinstance(v, dict) and set(v) <= {"tracks", "energy", "ejected", "frames"} and all(
         v.get(k) is None or (isinstance(v[k], int) and not isinstance(v[k], bool) and v[k] >= 0)
         for k in ("tracks", "energy", "ejected")) and _frame_list(v.get("frames")),
@@ -160,8 +162,10 @@ def period_of(meta):
 
 
 def _frame_list(v):
+    # names as frames.FrameWriter gives them: the index must not point outside frames/
     return v is None or (isinstance(v, list) and all(
-        isinstance(e, list) and len(e) == 2 and _is_number(e[0]) and isinstance(e[1], str) for e in v))
+        isinstance(e, list) and len(e) == 2 and _is_number(e[0]) and isinstance(e[1], str)
+        and re.fullmatch(r"frame_\d{9,}\.vtu", e[1]) for e in v))
 
 
 def _short(value):

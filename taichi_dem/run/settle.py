@@ -700,40 +700,59 @@ def save_prepared(path, sim):
 
 
 def read_prepared(path, n_bed):
-    """The extras of a prepared bed file (velocities, history, report), or None for a plain bed file."""
+    """The extras of a prepared bed file (velocities, history, report), or None for a plain bed file.
+    packing.load_bed has read the bed's own keys; the preparation's are checked here (a damaged
+    member, a wrong type or shape is a one-line SceneError)."""
     import json
+    import zipfile
+    import zlib
 
     from ..errors import SceneError
 
     path = str(path)
     if not path.lower().endswith(".npz"):
         return None
-    with np.load(path, allow_pickle=False) as data:
-        if "prepared_format" not in data.files:
-            return None
-        try:
-            fmt = int(data["prepared_format"])
-            if fmt != PREPARED_FORMAT:
-                raise ValueError(f"format {fmt}, this version reads {PREPARED_FORMAT}")
-            out = {"velocities": np.array(data["velocities"], dtype=np.float64),
-                   "preparation": json.loads(str(data["preparation"])),
-                   "history_fields": json.loads(str(data["history_fields"])), "pairs": None,
-                   "key": str(data["key"]) if "key" in data.files else None}
-            if out["velocities"].shape != (n_bed, 3) or not np.all(np.isfinite(out["velocities"])):
-                raise ValueError(f"velocities of shape {out['velocities'].shape}, expected ({n_bed}, 3), finite")
-            if out["history_fields"]:
-                pairs = np.array(data["history_pairs"], dtype=np.int64).reshape(-1, 2)
-                if pairs.size and (pairs.min() < 0 or pairs.max() >= n_bed):
-                    raise ValueError("history_pairs name spheres that are not in the bed")
-                out["pairs"] = pairs
-                for name in out["history_fields"]:
-                    out[f"pair_{name}"] = np.array(data[f"history_pair_{name}"], dtype=np.float64)
-                    out[f"wall_{name}"] = np.array(data[f"history_wall_{name}"], dtype=np.float64)
-                    if out[f"pair_{name}"].shape != (len(pairs),) or out[f"wall_{name}"].shape[0] != n_bed:
-                        raise ValueError(f"history_{name} does not match the bed")
-        except (KeyError, ValueError, json.JSONDecodeError) as exc:
-            raise SceneError(f"bed.path = {path!r} is not a valid prepared bed ({exc}); prepare it again with "
-                             f"taichi-dem prepare") from None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "prepared_format" not in data.files:
+                return None
+            return _prepared_extras(data, n_bed)
+    except (KeyError, ValueError, TypeError, OSError, EOFError, RecursionError, zipfile.BadZipFile,
+            zlib.error) as exc:
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        raise SceneError(f"bed.path = {path!r} is not a valid prepared bed ({detail}); prepare it again with "
+                         f"taichi-dem prepare") from None
+
+
+def _prepared_extras(data, n_bed):
+    import json
+
+    fmt = int(data["prepared_format"])
+    if fmt != PREPARED_FORMAT:
+        raise ValueError(f"format {fmt}, this version reads {PREPARED_FORMAT}")
+    out = {"velocities": np.array(data["velocities"], dtype=np.float64),
+           "preparation": json.loads(str(data["preparation"])),
+           "history_fields": json.loads(str(data["history_fields"])), "pairs": None,
+           "key": str(data["key"]) if "key" in data.files else None}
+    if out["preparation"] is not None and not isinstance(out["preparation"], dict):
+        raise ValueError(f"preparation is {type(out['preparation']).__name__}, not a JSON table")
+    if not isinstance(out["history_fields"], list) or not all(isinstance(f, str) for f in out["history_fields"]):
+        raise ValueError("history_fields is not a JSON list of names")
+    if out["velocities"].shape != (n_bed, 3) or not np.all(np.isfinite(out["velocities"])):
+        raise ValueError(f"velocities of shape {out['velocities'].shape}, expected ({n_bed}, 3), finite")
+    if out["history_fields"]:
+        pairs = np.array(data["history_pairs"], dtype=np.int64).reshape(-1, 2)
+        if pairs.size and (pairs.min() < 0 or pairs.max() >= n_bed):
+            raise ValueError("history_pairs name spheres that are not in the bed")
+        out["pairs"] = pairs
+        for name in out["history_fields"]:
+            out[f"pair_{name}"] = np.array(data[f"history_pair_{name}"], dtype=np.float64)
+            out[f"wall_{name}"] = np.array(data[f"history_wall_{name}"], dtype=np.float64)
+            if out[f"pair_{name}"].shape != (len(pairs),) or out[f"wall_{name}"].ndim != 2 \
+                    or out[f"wall_{name}"].shape[0] != n_bed:
+                raise ValueError(f"history_{name} does not match the bed")
+            if not (np.all(np.isfinite(out[f"pair_{name}"])) and np.all(np.isfinite(out[f"wall_{name}"]))):
+                raise ValueError(f"history_{name} holds NaN or infinite values")
     return out
 
 

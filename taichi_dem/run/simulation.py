@@ -54,6 +54,8 @@ class Simulation:
         self.assembly = asm
         self.period = LateralPeriod.of_bed(asm.bed_info)      # None: no periodic sides
         self.assembly_s = time.perf_counter() - self.wall_start     # includes building (packing) a bed
+        # a prepared bed file is read and checked before Taichi starts, so a damaged one costs nothing
+        prepared = self._prepared_extras() if resume is None else None
         self.t_rayleigh, self.t_contact = critical_times(asm.radius, asm.mass, asm.material_index, asm.materials,
                                                          asm.wall_material_index, asm.velocity)
         self.dt, self.dt_max = choose_dt(sim.dt, self.t_rayleigh, self.t_contact, sim.allow_unstable)
@@ -95,7 +97,6 @@ class Simulation:
             self._restore(*resume)
             self._resumed = True
         else:
-            prepared = self._prepared_extras()
             if prepared is not None:
                 self.settle_report = settling.load_prepared(self, prepared)
             elif self._wants_settling():
@@ -524,7 +525,7 @@ def _finished_run(out_dir):
         path = path.parent
     try:
         summary = json.loads((path / "summary.json").read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     if not isinstance(summary, dict) or summary.get("status") not in ("ok", "tripped"):
         return None

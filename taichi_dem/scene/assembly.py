@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from .parse import Scene, WallSpec, loaded_preparation
+from .parse import COORDINATE_LIMIT, DIAMETER_RANGE, Scene, WallSpec, loaded_preparation
 from .periodic import LateralPeriod, near_pairs
 
 PLATE_MATERIAL = "press plate"   # the [bed.press] plate: the bed's (or press.material's) elasticity, no adhesion or friction
@@ -242,12 +242,7 @@ def _bed_from_spec(scene: Scene):
             full = Path(scene.base_dir) / relative
             if not full.is_file():
                 raise SceneError(f"{key} = {relative!r}: no such file (paths are relative to the scene file)")
-            return packing.load_bed(full)
-        if spec.kind == "file":
-            full = Path(scene.base_dir) / spec.path
-            if not full.is_file():
-                raise SceneError(f"bed.path = {spec.path!r}: no such file (paths are relative to the scene file)")
-            return packing.load_bed(full)
+            return _checked_file_bed(packing.load_bed(full), key, relative)
         distribution = packing.distribution_from_name(spec.distribution, spec.mean, spec.std)
         # a bed that loading compacts starts looser, so that it ends at bed.porosity
         porosity = spec.porosity + (spec.compaction if loaded_preparation(scene) else 0.0)
@@ -255,6 +250,21 @@ def _bed_from_spec(scene: Scene):
                                   distribution=distribution, seed=spec.seed, periodic=spec.periodic)
     except packing.PackingError as exc:
         raise SceneError(f"bed: {exc}") from None
+
+
+def _checked_file_bed(bed, key, relative):
+    """A bed file holds the sizes and places a scene file would be refused for as well: the same bounds."""
+    low, high = DIAMETER_RANGE
+    diameters = 2.0 * bed.radii
+    if diameters.min() < low or diameters.max() > high:
+        worst = diameters.min() if diameters.min() < low else diameters.max()
+        raise SceneError(f"{key} = {relative!r} holds a sphere of diameter {worst:g} m, outside the sizes the simulator "
+                         f"accepts ({low:g} to {high:g} m); scale the bed to sizes in that range")
+    reach = float(np.max(np.abs(np.concatenate([bed.positions.ravel(), bed.box_min, bed.box_max]))))
+    if reach > COORDINATE_LIMIT:
+        raise SceneError(f"{key} = {relative!r} reaches {reach:g} m from the origin, farther than "
+                         f"{COORDINATE_LIMIT:g} m; move the bed near the origin")
+    return bed
 
 
 def _container_walls(bed, material, floor, side_walls):

@@ -614,7 +614,7 @@ def parse_override(text: str):
         raise SceneError(f"--set {text!r} has an empty key; use section.key=value")
     try:
         value = tomllib.loads(f"v = {value_text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):      # RecursionError: arrays nested too deeply for TOML
         value = value_text
     return keys, value
 
@@ -714,5 +714,7 @@ def load_scene(path, overrides=()) -> Scene:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"scene file '{path}' is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"scene file '{path}' nests arrays or tables too deeply to be a scene") from None
     raw = apply_overrides(raw, overrides)
     return scene_from_dict(raw, source=str(path), stem=path.stem, base_dir=path.parent)

@@ -102,10 +102,12 @@ def read_summary(run_dir):
     except FileNotFoundError:
         raise SceneError(f"{str(run_dir)!r} has no summary.json; give run folders of a finished taichi-dem run") \
             from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise SceneError(f"'{path}' is not readable JSON ({' '.join(str(exc).split())}); run it again") from None
-    if not isinstance(summary, dict):
-        raise SceneError(f"'{path}' is not a run summary (not a JSON table); run it again")
+    from .sweep import well_formed
+
+    if not well_formed(summary):
+        raise SceneError(f"'{path}' is not a run summary (not a JSON table with a run's keys); run it again")
     return summary
 
 

@@ -168,6 +168,8 @@ def load_sweep(path) -> Sweep:
         raw = tomllib.loads(read_text_file(path, "sweep file"))
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"sweep file '{path}' is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"sweep file '{path}' nests arrays or tables too deeply to be a sweep") from None
     for key in raw:
         if key not in SWEEP_KEYS:
             raise SceneError(f"unknown key '{key}' in sweep file '{path}'{did_you_mean(key, SWEEP_KEYS)}; "
@@ -270,7 +272,8 @@ def locked(out_dir: Path):
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            text = os.pread(fd, 64, 0).decode(errors="replace").strip()
+            holder = text if text.isdigit() else "unknown"      # the file is anyone's to write: quote no more
             raise SceneError(f"--out '{out_dir}' is in use by another sweep (pid {holder}, lock '{path}'); "
                              f"wait for it to end, or use another --out folder") from None
         except OSError as exc:
@@ -304,9 +307,9 @@ def finished_result(run_dir: Path, run_id: str):
         return None
     try:
         summary = json.loads(summary_path.read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):       # RecursionError: nested too deeply to be a summary
         return None
-    return result_from_summary(summary) if isinstance(summary, dict) else None
+    return result_from_summary(summary)
 
 
 def grid_grew(stored, wanted) -> bool:
@@ -349,7 +352,7 @@ def check_out_dir(out_dir: Path, wanted: dict):
         return
     try:
         stored = json.loads(stored_path.read_text())
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         stored = exc
     if not isinstance(stored, dict):
         raise SceneError(f"--out '{out_dir}': its {DEFINITION} is damaged (not a JSON table), so it cannot be told "
@@ -395,7 +398,29 @@ class RunResult:
     decided: bool | None = None  # false: the run ended before its outcome was decided (outcome.undecided_reason)
 
 
-def result_from_summary(summary: dict) -> RunResult:
+def _is(value, *types):
+    """None, or one of `types` (a bool is not taken for a number)."""
+    return value is None or (isinstance(value, types) and not (isinstance(value, bool) and bool not in types))
+
+
+def well_formed(summary) -> bool:
+    """A summary.json with the types a run writes where the sweep reads it (anything else is damaged)."""
+    if not isinstance(summary, dict) or not isinstance(summary.get("status"), str):
+        return False
+    outcome, trip = summary.get("outcome"), summary.get("trip")
+    if not (_is(outcome, dict) and _is(trip, dict) and _is(summary.get("wall_time_s"), int, float)):
+        return False
+    outcome = outcome or {}
+    incident = outcome.get("incident")
+    return (_is(incident, dict) and _is(outcome.get("decided"), bool) and _is(outcome.get("ejected_count"), int)
+            and _is((incident or {}).get("stuck"), bool) and _is((incident or {}).get("rebound_speed"), int, float)
+            and _is((trip or {}).get("message"), str))
+
+
+def result_from_summary(summary) -> RunResult | None:
+    """The result a run's summary.json tells; None for a damaged one."""
+    if not well_formed(summary):
+        return None
     if summary.get("status") != "ok":
         trip = summary.get("trip") or {}
         return RunResult("failed", wall_time_s=summary.get("wall_time_s"),
@@ -426,7 +451,7 @@ def read_result(run_dir: Path, run_id: str, returncode: int | None = None) -> Ru
         result = finished_result(run_dir, run_id)
         if result is not None:
             return result
-        return RunResult("failed", error=f"{SUMMARY} is not a JSON table; see {RUNS}/{run_id}/{RUN_LOG}")
+        return RunResult("failed", error=f"{SUMMARY} is damaged (not a run summary); see {RUNS}/{run_id}/{RUN_LOG}")
     log_path = run_dir / RUN_LOG
     log_text = log_path.read_text(errors="replace") if log_path.exists() else ""
     return RunResult("failed", error=error_from_log(log_text, returncode, run_id))
