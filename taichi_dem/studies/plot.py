@@ -15,11 +15,12 @@ Every figure: --out .png (raster, --dpi, default 150), .pdf or .svg (vector, for
 
 import csv
 import json
+import math
 from collections import defaultdict
 from pathlib import Path
 
 from ..errors import SceneError
-from ..io.output import atomic_write_with
+from ..io.output import atomic_write_with, write_output_file
 
 # Paper Fig. 9a-d: number ejected (the rebounding incident counts as one) and the impact speed
 # (m/s, mean and SD) at which it was observed.
@@ -39,10 +40,36 @@ DEFAULT_DPI = 150
 
 
 def _save(fig, path, dpi=DEFAULT_DPI):
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, bbox_inches="tight"))
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
+    try:
+        write_output_file("--out", path, lambda out: atomic_write_with(
+            out, lambda tmp: fig.savefig(tmp, dpi=dpi, bbox_inches="tight")))
+    finally:
+        plt.close(fig)
+
+
+def read_table(path, what, fix="run it again", required=()):
+    """The rows of a CSV file the tool wrote, as dicts; a file that is not UTF-8, not CSV, lacks one of
+    the `required` columns, or has a row with more or fewer cells than its header (truncated, edited,
+    damaged) is a one-line SceneError."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = list(reader)
+    except (OSError, ValueError, csv.Error) as exc:
+        raise SceneError(f"'{path}' is not a readable {what} ({' '.join(str(exc).split())}); {fix}") from None
+    if not header:
+        raise SceneError(f"'{path}' is not a readable {what} (it is empty); {fix}")
+    missing = [column for column in required if column not in header]
+    if missing:
+        raise SceneError(f"'{path}' is not a {what} of taichi-dem (no column {', '.join(missing)}); {fix}")
+    for number, row in enumerate(rows, start=2):
+        if len(row) != len(header):
+            raise SceneError(f"'{path}' is not a readable {what} (line {number} has {len(row)} cells, the header "
+                             f"{len(header)}: truncated or damaged); {fix}")
+    return [dict(zip(header, row)) for row in rows]
 
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -73,15 +100,13 @@ def _integer_ticks(axis):
 
 
 def read_results(sweep_dir):
-    path = Path(sweep_dir) / "results.csv"
+    from .sweep import RESULTS
+
+    path = Path(sweep_dir) / RESULTS
     if not path.is_file():
         raise SceneError(f"{str(sweep_dir)!r} has no results.csv; run taichi-dem sweep first")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            return list(csv.DictReader(f))
-    except (OSError, ValueError, csv.Error) as exc:
-        raise SceneError(f"'{path}' is not a readable results table ({' '.join(str(exc).split())}); "
-                         f"run the sweep again to rewrite it") from None
+    # the columns every sweep has written (a table of an older version lacks some of the others)
+    return read_table(path, "results table", "run the sweep again to rewrite it", required=("run_id", "status"))
 
 
 def _number(row, key, flag):
@@ -89,10 +114,13 @@ def _number(row, key, flag):
     if key not in row:
         raise SceneError(f"{flag} {key!r} is not a column of results.csv; columns: {', '.join(row)}")
     try:
-        return float(row[key])
+        value = float(row[key])
     except (TypeError, ValueError):
+        value = math.nan
+    if not math.isfinite(value):
         raise SceneError(f"{flag} {key!r}: results.csv holds {row[key]!r} in run {row.get('run_id')}, not a "
-                         f"number; plot a numeric column") from None
+                         f"finite number; plot a numeric column") from None
+    return value
 
 
 def read_summary(run_dir):
@@ -138,14 +166,14 @@ def plot_fig5(run_dirs, out, labels=None, dpi=DEFAULT_DPI):
         if not path.is_file():
             raise SceneError(f"{str(run_dir)!r} has no tracks.csv; give run folders of taichi-dem run")
         summary = read_summary(run_dir)
+        rows = [r for r in read_table(path, "tracks table", required=("time", "name", "z", "vz"))
+                if r["name"] == "incident"]
         try:
-            with open(path, newline="", encoding="utf-8") as f:
-                rows = [r for r in csv.DictReader(f) if r.get("name") == "incident"]
             z0 = float(rows[0]["z"]) if rows else 0.0
             t = [float(r["time"]) * 1e6 for r in rows]
             dz = [(float(r["z"]) - z0) * 1e6 for r in rows]
             speed = abs(float(rows[0]["vz"])) if rows else 0.0
-        except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:
+        except ValueError as exc:
             raise SceneError(f"'{path}' is not a readable tracks table ({' '.join(str(exc).split())}); "
                              f"run it again") from None
         if not rows:
@@ -231,11 +259,10 @@ def plot_energy(run_dir, out, dpi=DEFAULT_DPI):
     if not path.is_file():
         raise SceneError(f"{str(run_dir)!r} has no energy.csv; give the folder of a taichi-dem run with "
                          f"output.thermo_every above 0")
+    rows = read_table(path, "thermo table", required=("time", "gravity", "drift", *ENERGY_CURVES))
     try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
         data = {key: np.array([float(r[key]) for r in rows]) for key in ("time", "gravity", "drift", *ENERGY_CURVES)}
-    except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:
+    except ValueError as exc:
         raise SceneError(f"'{path}' is not a readable thermo table ({' '.join(str(exc).split())}); "
                          f"run it again") from None
     if not rows:
