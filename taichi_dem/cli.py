@@ -463,6 +463,9 @@ def _invoked_parser(parser, args):
 
 
 def main(argv=None):
+    from .studies.lifeline import die_with_parent
+
+    die_with_parent()               # a run started by a sweep ends with it (no-op otherwise)
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:

@@ -29,14 +29,14 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 from ..errors import SceneError
-from ..io.output import atomic_write_bytes
+from ..io.output import atomic_write_bytes, check_output_file, check_writable_dir, write_output_file
+from .lifeline import child_env
 from .reference import binary_impact, measured_index
 from ..scene import INTEGRATORS, PRECISIONS, load_scene
 
@@ -93,7 +93,7 @@ def dt_label(dt):
 # ----------------------------------------------------------------------------- one run
 
 def _run_env():
-    env = dict(os.environ)
+    env = child_env()
     env.setdefault("TI_SKIP_VERSION_CHECK", "ON")
     return env
 

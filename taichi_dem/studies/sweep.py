@@ -70,14 +70,15 @@ import sys
 import threading
 import time
 import tomllib
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import SceneError, did_you_mean
-from ..io.output import atomic_write_text
+from ..io.output import atomic_write_text, check_writable_dir
 from ..scene import load_scene
 from ..scene.parse import read_text_file
+from .lifeline import child_env
 
 SWEEP_KEYS = ("scene", "set", "grid")
 RESULT_COLUMNS = ("run_id", "status", "decided", "ejected_count", "stuck", "rebound_speed", "wall_time_s", "error")
@@ -462,7 +463,7 @@ def execute_run(task: RunTask, live=None) -> RunResult:
     run_dir = Path(task.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     with open(run_dir / RUN_LOG, "w") as log:
-        process = subprocess.Popen(task.command(), stdout=log, stderr=subprocess.STDOUT)
+        process = subprocess.Popen(task.command(), stdout=log, stderr=subprocess.STDOUT, env=child_env())
         with live.watch(process) if live is not None else contextlib.nullcontext():
             returncode = process.wait()
     return read_result(run_dir, task.run_id, returncode)
@@ -734,7 +735,7 @@ def prepare_beds(pending, out_dir: Path, threads: int, progress: bool):
             if progress:
                 sys.stderr.write(f"preparing bed {key} (for run {task.run_id})\n")
             with open(beds / f"{key}.log", "wb") as log:
-                if subprocess.run(command, stdout=log, stderr=subprocess.STDOUT).returncode != 0:
+                if subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=child_env()).returncode != 0:
                     failed.add(key)
         if path.is_file():
             task = replace(task, overrides=tuple(task.overrides) + (f"bed.prepared={toml_text(str(path))}",))
