@@ -256,15 +256,9 @@ class SceneInterrupted(Exception):
 def _interrupt_message(out_dir):
     from .io import checkpoint
 
-    path = Path(out_dir) / checkpoint.CHECKPOINT_NAME
-    if path.is_file():
-        try:
-            step = int(checkpoint.load(path)[0]["step"])
-            at = f" (step {step:,})"
-        except SceneError:
-            at = ""
-        return (f"interrupted; the last checkpoint{at} is in {out_dir}: continue with "
-                f"taichi-dem run --resume {out_dir}")
+    hint = checkpoint.resume_hint(out_dir)
+    if hint is not None:
+        return f"interrupted; {hint}"
     return (f"interrupted; no checkpoint was written (run with --checkpoint-every STEPS to be able to resume "
             f"with taichi-dem run --resume)")
 

@@ -317,6 +317,19 @@ def check_matches(path, arrays, scene, assembly, capacity, meta=None):
         bad(f"the checkpoint's periodic box {meta.get('period')} is not its scene's bed box")
 
 
+def resume_hint(out_dir):
+    """'the last checkpoint (step N) is in DIR: continue with taichi-dem run --resume DIR' for a run
+    folder holding a readable checkpoint, else None."""
+    path = Path(out_dir) / CHECKPOINT_NAME
+    if not path.is_file():
+        return None
+    try:
+        step = int(load(path)[0]["step"])
+    except SceneError:
+        return None
+    return f"the last checkpoint (step {step:,}) is in {out_dir}: continue with taichi-dem run --resume {out_dir}"
+
+
 def load_for_resume(path):
     """(arrays, meta, scene) of a checkpoint to resume, checked against the scene it stores.
 

@@ -23,8 +23,9 @@ def track_columns(has_rotation):
 
 
 def check_output_file(flag, path, suffixes):
-    """Refuse an output file before any work: a suffix not in `suffixes`, a folder in its place, or a
-    file where one of its folders should be. Missing folders are fine (they are created)."""
+    """Refuse an output file before any work: a suffix not in `suffixes`, a folder in its place, a
+    file where one of its folders should be, or a folder that cannot be written (read-only, no
+    permission). Missing folders are fine (they are created)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in suffixes:
@@ -35,6 +36,18 @@ def check_output_file(flag, path, suffixes):
     for parent in path.parents:
         if parent.exists() and not parent.is_dir():
             raise SceneError(f"{flag} {str(path)!r}: '{parent}' is a file, not a folder; give another path")
+    folder = _existing_folder(path.parent)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SceneError(f"{flag} {str(path)!r} cannot be written: the folder '{folder}' is not writable; give a "
+                         f"path you can write to")
+
+
+def _existing_folder(path):
+    """`path`, or its nearest ancestor that exists (the folder where writing it starts)."""
+    path = Path(path)
+    while not os.path.lexists(path) and path.parent != path:
+        path = path.parent
+    return path
 
 
 def write_output_file(flag, path, write):
@@ -159,8 +172,9 @@ class SeriesFile:
     def state(self):
         return self.length
 
-    def restore(self, length):
-        """Continue the series from `length` bytes (a checkpoint's record)."""
+    def restored(self, length):
+        """The series' first `length` bytes (a checkpoint's record), checked; nothing is written, so a
+        resume can check every series before it changes any."""
         source = self.part if self.part.is_file() else self.path
         try:
             with open(source, "rb") as f:
@@ -171,8 +185,16 @@ class SeriesFile:
         if len(data) != length or not data.startswith(csv_text([], self.columns).encode()):
             raise SceneError(f"'{source}' is shorter than its checkpoint records ({len(data)} of {length} bytes) or "
                              f"not this run's series; the run folder was changed since the checkpoint")
-        atomic_write_bytes(self.part, data)
-        self.length = length
+        return data
+
+    def restore(self, data):
+        """Continue the series from `data` (what restored() returned): the part file is cut back to it."""
+        try:
+            atomic_write_bytes(self.part, data)
+        except OSError as exc:
+            raise SceneError(f"cannot resume the series '{self.path}': {exc.strerror or exc}; make room (or make "
+                             f"the folder writable) and resume again") from None
+        self.length = len(data)
         self.pending = []
 
 
@@ -198,16 +220,27 @@ def clear_run_files(out_dir):
             path.unlink()
         else:
             shutil.rmtree(path)
+    remove_stale_temporaries(out_dir)
+
+
+def remove_stale_temporaries(out_dir):
+    """Remove what the atomic writes of a killed run left: `.STEM.XXXXXXXX.SUFFIX` (atomic_write_with's
+    temporary files) beside a run file or a frame. The file each was to replace is whole; they are not
+    part of any result."""
+    out_dir = Path(out_dir)
+    places = [(out_dir, f".{Path(name).stem}.????????{Path(name).suffix}") for name in RUN_FILES if name != "frames"]
+    places.append((out_dir / "frames", ".*.????????.vtu"))
+    for folder, pattern in places:
+        if folder.is_dir() and not folder.is_symlink():
+            for path in folder.glob(pattern):
+                if path.is_symlink() or path.is_file():
+                    path.unlink()
 
 
 def check_writable_dir(flag, out_dir):
     """Refuse an output folder that cannot be created or written, before any work (nothing is created)."""
     out_dir = Path(out_dir)
-    probe = out_dir
-    while not os.path.lexists(probe):
-        if probe.parent == probe:
-            break
-        probe = probe.parent
+    probe = _existing_folder(out_dir)
     if not probe.is_dir():
         what = "is a file" if probe == out_dir else f"cannot be created: '{probe}' is a file, not a folder"
         raise SceneError(f"{flag} {str(out_dir)!r} {what}; give a folder")

@@ -14,15 +14,23 @@
 
 A checkpoint holds the state and the lengths of the series already on disk, not their rows, so its
 size does not grow with the run's length; `state()` / `restore()` carry those lengths across a resume.
+
+A write that fails while the run goes on (a full disk, a folder gone or read-only) stops the run:
+stepping on could not be recorded. The last checkpoint stays as it was (checkpoints are written
+atomically and a resume cuts the series back to its lengths), and the message says how to continue
+from it. A write that fails at the end sends what was computed to a fallback folder (`finish`).
 """
 
+import contextlib
+import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
-from ..io.output import TRACK_COLUMNS, SeriesFile, track_columns, write_summary
+from ..io.checkpoint import resume_hint
+from ..io.output import TRACK_COLUMNS, SeriesFile, remove_stale_temporaries, track_columns, write_summary
 from .ledger import dissipated, total
 
 ENERGY_PART_COLUMNS = ("kinetic", "rotational", "elastic", "adhesion", "gravity", "dissipated_plastic",
@@ -105,6 +113,20 @@ def thermo_interval(scene):
     return scene.guards.check_every if every is None else every
 
 
+def series_files(scene, out_dir):
+    """The series a run of `scene` may write into out_dir, by the key a checkpoint records them under."""
+    return {"tracks": SeriesFile(out_dir, "tracks.csv", track_columns("rotation" in scene.simulation.effects)),
+            "energy": SeriesFile(out_dir, "energy.csv", THERMO_COLUMNS),
+            "ejected": SeriesFile(out_dir, "ejected_tracks.csv", TRACK_COLUMNS)}
+
+
+def check_series(scene, out_dir, lengths):
+    """Refuse a resume whose series files do not hold what its checkpoint records (before anything is built)."""
+    for key, series in series_files(scene, out_dir).items():
+        if lengths.get(key) is not None:
+            series.restored(lengths[key])
+
+
 class Recorder:
     def __init__(self, sim, out_dir, restored=None):
         self.sim = sim
@@ -118,15 +140,17 @@ class Recorder:
             return
         from ..io.frames import FrameWriter
 
-        self.tracks = SeriesFile(self.out_dir, "tracks.csv", track_columns("rotation" in sim.scene.simulation.effects))
+        series = series_files(sim.scene, self.out_dir)
+        self.tracks = series["tracks"]
         if sim.counter is not None:
-            self.ejected = SeriesFile(self.out_dir, "ejected_tracks.csv", TRACK_COLUMNS)
+            self.ejected = series["ejected"]
         if self.thermo_every:
-            self.energy = SeriesFile(self.out_dir, "energy.csv", THERMO_COLUMNS)
+            self.energy = series["energy"]
         if out.frames_every:
             self.frames = FrameWriter(self.out_dir)
         if restored is not None:
             self.restore(restored)
+        remove_stale_temporaries(self.out_dir)          # a killed run's, never part of a result
 
     # ------------------------------------------------------------------ state across a resume
     def state(self):
@@ -136,10 +160,11 @@ class Recorder:
                 "frames": self.frames.state() if self.frames else None}
 
     def restore(self, state):
-        for series, length in ((self.tracks, state.get("tracks")), (self.energy, state.get("energy")),
-                               (self.ejected, state.get("ejected"))):
-            if series is not None and length is not None:
-                series.restore(length)
+        kept = [(series, series.restored(length)) for series, length in
+                ((self.tracks, state.get("tracks")), (self.energy, state.get("energy")),
+                 (self.ejected, state.get("ejected"))) if series is not None and length is not None]
+        for series, data in kept:         # only once every series is known to be whole
+            series.restore(data)
         if self.frames is not None:
             self.frames.restore(state.get("frames") or [])
 
@@ -149,7 +174,8 @@ class Recorder:
         if self.out_dir is None or self.sim.steps_done != 0:
             return
         if self.frames is not None:
-            self.write_frame()
+            with self._stop_on_write_failure(0):
+                self.write_frame()
         if self.energy is not None:
             self.energy.pending.append(self.thermo_row())
         self._last_thermo = 0
@@ -163,10 +189,23 @@ class Recorder:
             self.ejected.pending.extend(ejected_rows(self.sim))
         if self.energy is not None and step % self.thermo_every == 0:
             self.energy.pending.append(self.thermo_row())
-        if out.frames_every and step % out.frames_every == 0:
-            self.write_frame()
-        if out.checkpoint_every and step % out.checkpoint_every == 0:
-            self.write_checkpoint()
+        with self._stop_on_write_failure(step):
+            if out.frames_every and step % out.frames_every == 0:
+                self.write_frame()
+            if out.checkpoint_every and step % out.checkpoint_every == 0:
+                self.write_checkpoint()
+
+    @contextlib.contextmanager
+    def _stop_on_write_failure(self, step):
+        try:
+            yield
+        except OSError as exc:
+            hint = resume_hint(self.out_dir)
+            then = (f"{hint} once the folder can be written again" if hint is not None else
+                    "it kept no checkpoint (with --checkpoint-every STEPS a run can be continued): make room "
+                    "and run it again")
+            raise SceneError(f"cannot write into '{self.out_dir}' at step {step:,} ({exc.strerror or exc}), so the "
+                             f"run stopped; {then}") from None
 
     def _take_tracks(self):
         if self.tracks is not None:
@@ -239,22 +278,32 @@ class Recorder:
         try:
             self._finish(self.out_dir, summary)
         except OSError as exc:
-            fallback = Path(tempfile.mkdtemp(prefix="taichi-dem-"))
+            why = f"cannot write the results into '{self.out_dir}' ({exc.strerror or exc})"
+            try:
+                fallback = Path(tempfile.mkdtemp(prefix="taichi-dem-"))
+            except OSError as second:
+                raise SceneError(f"{why}, nor make a folder for them under '{tempfile.gettempdir()}' "
+                                 f"({second.strerror or second}): they are lost; make room and run it again") from None
             saved = self._rescue(fallback, summary)
-            raise SceneError(f"cannot write the results into '{self.out_dir}' ({exc.strerror or exc}); "
-                             f"{saved} written to '{fallback}' instead") from None
+            if not saved:
+                shutil.rmtree(fallback, ignore_errors=True)
+                raise SceneError(f"{why}, nor into '{fallback}' under the system's temporary directory: they are "
+                                 f"lost; make room and run it again") from None
+            raise SceneError(f"{why}; {', '.join(saved)} written to '{fallback}' instead") from None
 
     def _finish(self, out_dir, summary):
         sim = self.sim
         step = sim.steps_done
         out = sim.scene.output
-        if self.frames is not None and (not self.frames.entries or step % out.frames_every):
-            self.write_frame()          # the final state, between two frame steps
+        # what is computed first (the last thermo row and track samples), so that a write failing
+        # below leaves every row to _rescue; then the writes
         if self.energy is not None and step % self.thermo_every:
             self.energy.pending.append(self.thermo_row())
+        self._take_tracks()
+        if self.frames is not None and (not self.frames.entries or step % out.frames_every):
+            self.write_frame()          # the final state, between two frame steps
         if summary.get("status") == "tripped":
             self.write_checkpoint()     # the state the guard stopped, to look at (it is not resumed)
-        self._take_tracks()
         self.tracks.finish()
         for series in (self.energy, self.ejected):
             if series is not None:
@@ -277,7 +326,7 @@ class Recorder:
                     saved.append(name)
             except OSError:
                 pass
-        return ", ".join(saved) or "nothing could be"
+        return saved
 
     @staticmethod
     def _rescue_series(series, path, csv_text):

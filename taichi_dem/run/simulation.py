@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import checkpoint
+from ..io.output import check_writable_dir
 from ..engine import runtime
 from ..scene.assembly import assemble, incident_start
 from ..scene.parse import loaded_preparation
@@ -508,6 +509,11 @@ def resume_run(out_dir, *, threads=None, progress=False, arch="cpu"):
     finished = _finished_run(out_dir)
     if finished is not None:
         raise SceneError(finished)
+    folder = Path(out_dir).parent if Path(out_dir).is_file() else Path(out_dir)
+    check_writable_dir("--resume", folder)
+    from .recorder import check_series
+
+    check_series(scene, folder, meta["series"])
     if threads is not None and meta["threads"] is not None and threads != meta["threads"]:
         raise SceneError(f"--threads {threads} differs from the checkpoint's {meta['threads']}; "
                          f"resume with --threads {meta['threads']} for an identical result")

@@ -395,6 +395,10 @@ def cmd_accuracy(args):
     overrides = args.set or []
     scene = load_scene(args.scene, overrides)
     dts = parse_dts(args.dt) if args.dt is not None else [scene.simulation.dt]
+    if args.out:
+        check_writable_dir("--out", args.out)       # before the runs, not after them
+    if args.plot:
+        check_output_file("--plot", args.plot, (".png",))
     with tempfile.TemporaryDirectory(prefix="taichi-dem-accuracy-") as scratch:
         out_dir = Path(args.out) if args.out else Path(scratch)
         rows, reference, name = study(args.scene, overrides, integrators, precisions, dts, args.threads, out_dir)
@@ -404,9 +408,11 @@ def cmd_accuracy(args):
     for line in table_lines(rows, reference, name) + speedup_lines(rows):
         print(line, file=sys.stderr)
     if args.out:
-        atomic_write_bytes(Path(args.out) / "accuracy.json", (json.dumps(rows, indent=2) + "\n").encode())
+        text = (json.dumps(rows, indent=2) + "\n").encode()
+        write_output_file("--out", Path(args.out) / "accuracy.json", lambda path: atomic_write_bytes(path, text))
     if args.plot:
-        atomic_write_bytes(args.plot, plot_png(rows, name))
+        figure = plot_png(rows, name)
+        write_output_file("--plot", args.plot, lambda path: atomic_write_bytes(path, figure))
     if args.json:
         print(json.dumps(rows))
     return 0

@@ -254,6 +254,7 @@ def check_out_folder(out_dir: Path):
     if (out_dir / RUNS).is_symlink():
         raise SceneError(f"--out '{out_dir}': '{out_dir / RUNS}' is a symbolic link; a sweep writes and deletes "
                          f"only inside its own folder, so replace the link by a folder")
+    check_writable_dir("--out", out_dir)
 
 
 @contextlib.contextmanager
@@ -678,7 +679,7 @@ class SweepProgress:
 
 def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threads: int, progress: bool):
     """Run the grid points not finished yet; returns {run id: RunResult} for every point."""
-    atomic_write_text(out_dir / DEFINITION, json.dumps(definition(sweep, threads), indent=2) + "\n")
+    write_sweep_file(out_dir / DEFINITION, json.dumps(definition(sweep, threads), indent=2) + "\n")
     results, pending = {}, []
     runs = out_dir.resolve() / RUNS      # DIR itself may be a link; nothing below it is followed
     reuse_runs(runs, points)
@@ -695,14 +696,24 @@ def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threa
             pending.append(RunTask(point.run_id, str(sweep.scene), point.overrides, str(run_dir), threads))
     pending = prepare_beds(pending, out_dir, threads, progress)
     grid_keys = [key for key, _ in sweep.grid]
-    atomic_write_text(out_dir / RESULTS, results_csv(grid_keys, points, results))
+    write_sweep_file(out_dir / RESULTS, results_csv(grid_keys, points, results))
     bar = SweepProgress(len(points), results, enabled=progress)
     for task, result in pool.results(pending):
         results[task.run_id] = result
-        atomic_write_text(out_dir / RESULTS, results_csv(grid_keys, points, results))
+        write_sweep_file(out_dir / RESULTS, results_csv(grid_keys, points, results))
         bar.advance(result)
     bar.close()
     return results
+
+
+def write_sweep_file(path: Path, text: str):
+    """sweep.json or results.csv, atomically; a full disk or a folder gone read-only stops the sweep with
+    one line (the finished runs stay in DIR/runs, and a rerun of the same command resumes)."""
+    try:
+        atomic_write_text(path, text)
+    except OSError as exc:
+        raise SceneError(f"cannot write '{path}' ({exc.strerror or exc}); the runs finished so far are kept in "
+                         f"'{path.parent / RUNS}': make room, then run the same command again to resume") from None
 
 
 def prepare_beds(pending, out_dir: Path, threads: int, progress: bool):
