@@ -44,7 +44,11 @@ is removed and the run done again. A `DIR/runs` that is a link is refused.
 
 Engines: by default `--workers` subprocesses on this machine (default: cores / threads per run);
 with `--scheduler`, tasks on a Dask distributed cluster (`pip install taichi-dem[cluster]`), where
-DIR and the scene must be visible at the same paths on every worker. Dask ships tasks and results
+DIR and the scene must be visible at the same paths on every worker. A run ends with the process
+that started it (studies/lifeline.py): a sweep or a Dask worker killed outright leaves no run
+writing into DIR. On a cluster a task whose workers died is run again by the scheduler (up to its
+distributed.scheduler.allowed-failures), then recorded as failed like a task that raised; a lost
+scheduler stops the sweep (exit 2), to be resumed like an interrupted one. Dask ships tasks and results
 by pickle, so a scheduler and workers can run any code on this machine and the others: use only a
 cluster you trust. `tls://` addresses take their certificates from Dask's own configuration
 (`distributed.comm.tls.*`, or the `DASK_DISTRIBUTED__COMM__TLS__*` environment variables). Either way each run is
@@ -62,6 +66,7 @@ import hashlib
 import io
 import itertools
 import json
+import logging
 import os
 import shutil
 import signal
@@ -531,6 +536,7 @@ class DaskPool:
             raise SceneError(f"--scheduler {scheduler!r} needs Dask distributed, which is not installed; "
                              "pip install taichi-dem[cluster], or leave out --scheduler to run here") from None
         self.distributed = distributed
+        self.address = scheduler
         security = dask_security(distributed, scheduler, scheme)
         try:
             self.client = distributed.Client(scheduler, **({"security": security} if security is not None else {}))
@@ -539,18 +545,48 @@ class DaskPool:
                              f"({' '.join(str(exc).split())}); check the address, or leave out --scheduler to run "
                              f"here") from None
         self.futures = {}
+        self.lost = False           # the connection to the scheduler was lost
+        quiet_dask_client_logs()
 
     def results(self, tasks):
-        """Yield (task, result) as runs finish."""
+        """Yield (task, result) as runs finish. A task the cluster could not run (its workers died
+        running it, as many times as the scheduler's distributed.scheduler.allowed-failures allows,
+        or it raised on the worker) is a failed run; a task the scheduler dropped (the connection to
+        it was lost) stops the sweep."""
         # pure=False: a rerun of the same point must run again, not come from Dask's cache.
         self.futures = {self.client.submit(execute_run, task, pure=False): task for task in tasks}
         for future in self.distributed.as_completed(self.futures):
-            yield self.futures[future], future.result()
+            task = self.futures[future]
+            try:
+                result = future.result()
+            except CancelledError as exc:
+                self.lost = True
+                raise SceneError(f"--scheduler {self.address!r}: the Dask scheduler dropped the sweep's runs "
+                                 f"({getattr(exc, 'reason', None) or _one_line(exc)}); the runs finished so far are "
+                                 f"kept: run the same command again to resume (runs already started on the workers "
+                                 f"go on there until the workers stop)") from None
+            except Exception as exc:     # whatever the worker raised, shipped back by Dask
+                result = RunResult("failed", error=f"on the Dask cluster: {type(exc).__name__}: {_one_line(exc)}")
+            yield task, result
 
     def close(self):
         # Runs already started on a worker finish there; their folders are cleaned on the next start.
-        self.client.cancel(list(self.futures))
+        if not self.lost:
+            self.client.cancel(list(self.futures))
         self.client.close()
+
+
+def quiet_dask_client_logs():
+    """The Dask client logs a lost scheduler as errors with tracebacks on stderr before the sweep learns
+    of it; the sweep reports every failure itself in one line (and the scheduler's and workers' own
+    logs keep the details), so the client's loggers in this process say nothing below CRITICAL."""
+    names = ["distributed", *(name for name in logging.root.manager.loggerDict if name.startswith("distributed."))]
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def check_scheduler_address(address: str) -> str:
