@@ -53,7 +53,8 @@ def run_args(scene, out):
 
 
 def env():
-    return dict(os.environ, TI_SKIP_VERSION_CHECK="ON", TI_OFFLINE_CACHE_FILE_PATH=str(ROOT / ".ti_cache"))
+    # the Taichi cache: the one tests/conftest.py chose for this test process
+    return dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
 
 
 def installed_cli():

@@ -15,7 +15,7 @@ import pytest
 from fault_helpers import (STEPS, VARYING_KEYS, InstantRuns, assert_same_run, hidden, remount, run_args, tmpfs,
                            write_scene)
 from robust_helpers import one_error, run_cli
-from taichi_dem.io import checkpoint, output
+from taichi_dem.io import checkpoint, frames, output
 from taichi_dem.run import recorder
 from taichi_dem.studies import sweep
 
@@ -51,7 +51,8 @@ def test_a_disk_that_fills_mid_run_stops_it_and_the_checkpoint_resumes_it(tmp_pa
 
 
 def failing_writer(monkeypatch, fails):
-    """atomic_write_with raises ENOSPC for every path `fails(path)` names, as a full disk would."""
+    """atomic_write_with raises ENOSPC for every path `fails(path)` names, as a full disk would; patched
+    in every module that holds its own name for it (the frames' writer), so nothing keeps the patch."""
     original = output.atomic_write_with
 
     def write(path, callback):
@@ -59,7 +60,8 @@ def failing_writer(monkeypatch, fails):
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
         return original(path, callback)
 
-    monkeypatch.setattr(output, "atomic_write_with", write)
+    for module in (output, frames):
+        monkeypatch.setattr(module, "atomic_write_with", write)
 
 
 def full_at_the_end(monkeypatch, out, fallback_too=False):
