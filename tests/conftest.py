@@ -7,9 +7,12 @@ import pytest
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 # One Taichi cache per test worker (pytest-xdist runs two): processes sharing a cache contend for
-# its lock and skip writing it. Subprocesses started by the tests inherit the variable.
-os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", str(Path(__file__).resolve().parent.parent / ".ti_cache"
-                                                        / os.environ.get("PYTEST_XDIST_WORKER", "main")))
+# its lock and skip writing it. The controller fixes the root before it starts the workers, which
+# inherit it; subprocesses started by the tests inherit their worker's cache.
+os.environ.setdefault("TAICHI_DEM_TEST_CACHE_ROOT", os.environ.get(
+    "TI_OFFLINE_CACHE_FILE_PATH", str(Path(__file__).resolve().parent.parent / ".ti_cache")))
+os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = str(Path(os.environ["TAICHI_DEM_TEST_CACHE_ROOT"])
+                                               / os.environ.get("PYTEST_XDIST_WORKER", "main"))
 
 THREADS = 2
 
