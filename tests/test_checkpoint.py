@@ -35,7 +35,10 @@ def _final_state(out):
     return arrays, meta
 
 
-@pytest.mark.parametrize("raw", [SCENE, pytest.param(ROTATING, marks=pytest.mark.slow)], ids=["paper", "rotating"])
+# Slow: the default run resumes the paper's effects bit-identically after a real SIGKILL
+# (tests/faults/test_kill_resume.py).
+@pytest.mark.parametrize("raw", [pytest.param(SCENE, marks=pytest.mark.slow), pytest.param(ROTATING, marks=pytest.mark.slow)],
+                         ids=["paper", "rotating"])
 def test_resume_is_bit_identical(raw, tmp_path):
     scene = write_scene(tmp_path / "scene.toml", raw)
     full, part = tmp_path / "full", tmp_path / "part"
