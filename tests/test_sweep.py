@@ -184,7 +184,7 @@ def test_cluster_without_distributed_says_what_to_install(tmp_path, capsys, monk
     path = write_sweep(tmp_path, FOUR_RUNS)
     out = tmp_path / "out"
     assert cli.main(["sweep", str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:8786"]) == 2
-    assert "pip install taichi-dem[cluster]" in capsys.readouterr().err
+    assert "pip install -e '.[cluster]' in the clone" in capsys.readouterr().err
     assert not out.exists()
 
 

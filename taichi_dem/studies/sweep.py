@@ -43,7 +43,7 @@ link at `DIR/runs/<run id>` (or a summary.json that is one) is not a finished ru
 is removed and the run done again. A `DIR/runs` that is a link is refused.
 
 Engines: by default `--workers` subprocesses on this machine (default: cores / threads per run);
-with `--scheduler`, tasks on a Dask distributed cluster (`pip install taichi-dem[cluster]`), where
+with `--scheduler`, tasks on a Dask distributed cluster (`pip install -e '.[cluster]' in the clone`), where
 DIR and the scene must be visible at the same paths on every worker. A run ends with the process
 that started it (studies/lifeline.py): a sweep or a Dask worker killed outright leaves no run
 writing into DIR. On a cluster a task whose workers died is run again by the scheduler (up to its
@@ -534,7 +534,7 @@ class DaskPool:
             import distributed
         except ImportError:
             raise SceneError(f"--scheduler {scheduler!r} needs Dask distributed, which is not installed; "
-                             "pip install taichi-dem[cluster], or leave out --scheduler to run here") from None
+                             "pip install -e '.[cluster]' in the clone, or leave out --scheduler to run here") from None
         self.distributed = distributed
         self.address = scheduler
         security = dask_security(distributed, scheduler, scheme)
@@ -833,7 +833,7 @@ def add_parser(sub):
     sweep.add_argument("--threads-per-run", type=int, default=1,
                        help="CPU threads of each run, fixed so results do not depend on scheduling (default 1)")
     sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="run on a trusted Dask distributed cluster (pip install taichi-dem[cluster]); "
+                       help="run on a trusted Dask distributed cluster (pip install -e '.[cluster]' in the clone); "
                             "tls://HOST:PORT takes its certificates from Dask's configuration")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=cmd_sweep)
