@@ -3,67 +3,21 @@ acceptance report against the independent estimator (its own minimum image: cont
 boundary count, no side walls), the saved file, and the release check."""
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 from bed_estimators import bulk_porosity, coordination, surface_mask
+from small_bed import QUIET_LIMIT, cli as _cli, file_bed, small_bed
 
 pytestmark = pytest.mark.slow
-
-PERIODIC_BED = """
-[simulation]
-dt = "auto"
-end_time = 1e-5
-integrator = "velocity_verlet"
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
-[bed]
-kind = "random"
-periodic = true
-porosity = 0.48
-n = 250
-seed = 1
-material = "bronze"
-prep_surface_energy = 0.1
-settle_load_time = 3e-4
-compaction = 0.007
-min_coordination = 2.0
-min_surface_coordination = 1.0
-max_contactless_fraction = 0.1
-max_force_ratio = 5.0
-porosity_tolerance = 0.05
-"""
-
-RELEASE = """
-[simulation]
-dt = "auto"
-end_time = 1e-5
-integrator = "velocity_verlet"
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
-[bed]
-kind = "file"
-path = "periodic.npz"
-material = "bronze"
-"""
-
-# 1e-3 of the kinetic energy of a 55 um bronze sphere (8800 kg/m^3) at 0.2 m/s
-QUIET_LIMIT = 1e-3 * 0.5 * 8800.0 * math.pi / 6.0 * (55e-6) ** 3 * 0.2 ** 2
-
-
-def _cli(*argv):
-    from taichi_dem.cli import main
-
-    return main([str(a) for a in argv])
 
 
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory, taichi_runtime):
     folder = tmp_path_factory.mktemp("periodic_bed")
-    (folder / "periodic.toml").write_text(PERIODIC_BED)
-    (folder / "release.toml").write_text(RELEASE)
+    (folder / "periodic.toml").write_text(small_bed(periodic=True))
+    (folder / "release.toml").write_text(file_bed("periodic.npz"))
     assert _cli("prepare", folder / "periodic.toml", "--out", folder / "periodic.npz", "--quiet") == 0
     with np.load(folder / "periodic.npz") as data:
         arrays = {k: data[k] for k in data.files}

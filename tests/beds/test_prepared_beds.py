@@ -6,65 +6,20 @@ its scene are relaxed for its size (a 250-sphere bed has a bulk region only ~2 d
 and more of its spheres touch a wall), the measured numbers are checked exactly."""
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bed_estimators import bulk_porosity, coordination, surface_mask
-
-SMALL_BED = """
-[simulation]
-dt = "auto"
-end_time = 1e-5
-integrator = "velocity_verlet"
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
-[bed]
-kind = "random"
-porosity = 0.48
-n = 250
-seed = 1
-material = "bronze"
-prep_surface_energy = 0.1
-settle_load_time = 3e-4
-compaction = 0.007
-min_coordination = 2.0
-min_surface_coordination = 1.0
-max_contactless_fraction = 0.1
-max_force_ratio = 5.0
-porosity_tolerance = 0.05
-"""
-
-FILE_BED = """
-[simulation]
-dt = "auto"
-end_time = 1e-5
-integrator = "velocity_verlet"
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
-[bed]
-kind = "file"
-path = "small.npz"
-material = "bronze"
-"""
-
-# 1e-3 of the kinetic energy of a 55 um bronze sphere (8800 kg/m^3) at 0.2 m/s
-QUIET_LIMIT = 1e-3 * 0.5 * 8800.0 * math.pi / 6.0 * (55e-6) ** 3 * 0.2 ** 2
-
-
-def _cli(*argv):
-    from taichi_dem.cli import main
-
-    return main([str(a) for a in argv])
+from small_bed import QUIET_LIMIT, SMALL_BED, cli as _cli, file_bed
 
 
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory, taichi_runtime):
     folder = tmp_path_factory.mktemp("beds")
     (folder / "small.toml").write_text(SMALL_BED)
-    (folder / "file.toml").write_text(FILE_BED)
+    (folder / "file.toml").write_text(file_bed("small.npz"))
     assert _cli("prepare", folder / "small.toml", "--out", folder / "small.npz", "--quiet") == 0
     with np.load(folder / "small.npz") as data:
         arrays = {k: data[k] for k in data.files}
