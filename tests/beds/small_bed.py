@@ -3,13 +3,15 @@ bulk region is only ~2 diameters wide and more of its spheres touch a wall)."""
 
 import math
 
-SMALL_BED = """
+SIMULATION = """
 [simulation]
 dt = "auto"
 end_time = 1e-5
 integrator = "velocity_verlet"
 effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
+"""
 
+SMALL_BED = SIMULATION + """
 [bed]
 kind = "random"
 porosity = 0.48
@@ -27,13 +29,7 @@ porosity_tolerance = 0.05
 """
 
 # a 10 us run of a prepared bed file, no impact: the release check
-FILE_BED = """
-[simulation]
-dt = "auto"
-end_time = 1e-5
-integrator = "velocity_verlet"
-effects = ["hertz", "gravity", "plasticity", "adhesion", "friction"]
-
+FILE_BED = SIMULATION + """
 [bed]
 kind = "file"
 path = "{path}"
