@@ -661,6 +661,8 @@ def prepared_arrays(sim):
         "preparation": np.array(json.dumps(sim.settle_report, default=float)),
         "key": np.array(bed_key(sim.scene)),
     }
+    if hasattr(engine.state, "angular_velocity"):
+        arrays["angular_velocities"] = engine.state.angular_velocity.to_numpy()[ids].astype(np.float64)
     names = []
     if engine.history is not None:
         snap = engine.snapshot()
@@ -740,6 +742,11 @@ def _prepared_extras(data, n_bed):
         raise ValueError("history_fields is not a JSON list of names")
     if out["velocities"].shape != (n_bed, 3) or not np.all(np.isfinite(out["velocities"])):
         raise ValueError(f"velocities of shape {out['velocities'].shape}, expected ({n_bed}, 3), finite")
+    if "angular_velocities" in data.files:
+        out["angular_velocities"] = np.array(data["angular_velocities"], dtype=np.float64)
+        if out["angular_velocities"].shape != (n_bed, 3) or not np.all(np.isfinite(out["angular_velocities"])):
+            raise ValueError(f"angular_velocities of shape {out['angular_velocities'].shape}, expected ({n_bed}, 3), "
+                             f"finite")
     if out["history_fields"]:
         pairs = np.array(data["history_pairs"], dtype=np.int64).reshape(-1, 2)
         if pairs.size and (pairs.min() < 0 or pairs.max() >= n_bed):
@@ -748,8 +755,11 @@ def _prepared_extras(data, n_bed):
         for name in out["history_fields"]:
             out[f"pair_{name}"] = np.array(data[f"history_pair_{name}"], dtype=np.float64)
             out[f"wall_{name}"] = np.array(data[f"history_wall_{name}"], dtype=np.float64)
-            if out[f"pair_{name}"].shape != (len(pairs),) or out[f"wall_{name}"].ndim != 2 \
-                    or out[f"wall_{name}"].shape[0] != n_bed:
+            # scalar histories: one value per pair and wall slot; vector ones (the spring's stretch): three
+            pair_shape, wall_shape = out[f"pair_{name}"].shape, out[f"wall_{name}"].shape
+            vector = pair_shape[1:] == (3,)
+            if pair_shape[:1] != (len(pairs),) or len(pair_shape) != 1 + vector \
+                    or len(wall_shape) != 2 + vector or wall_shape[0] != n_bed or wall_shape[2:] != pair_shape[1:]:
                 raise ValueError(f"history_{name} does not match the bed")
             if not (np.all(np.isfinite(out[f"pair_{name}"])) and np.all(np.isfinite(out[f"wall_{name}"]))):
                 raise ValueError(f"history_{name} holds NaN or infinite values")
@@ -764,6 +774,10 @@ def load_prepared(sim, extras):
     velocity = engine.state.velocity.to_numpy()
     velocity[ids] = extras["velocities"]
     engine.state.velocity.from_numpy(velocity)
+    if "angular_velocities" in extras and hasattr(engine.state, "angular_velocity"):
+        spin = engine.state.angular_velocity.to_numpy()
+        spin[ids] = extras["angular_velocities"]
+        engine.state.angular_velocity.from_numpy(spin)
     fields = extras["history_fields"]
     if engine.history is not None and fields:
         known = {f.name for f in engine.history.fields}

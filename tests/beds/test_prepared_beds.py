@@ -121,3 +121,64 @@ def test_prepare_refuses_a_file_bed(prepared, capsys):
     folder, _, _ = prepared
     assert _cli("prepare", folder / "file.toml", "--out", folder / "again.npz") == 2
     assert "bed.kind" in capsys.readouterr().err
+
+
+SPRING_EFFECTS = '"rotation", "tangential_spring", "rolling_resistance"'
+
+
+def _with_spring(text):
+    text = text.replace('"adhesion", "friction"]', f'"adhesion", {SPRING_EFFECTS}]')
+    return text + '\n[materials.bronze]\nrolling_friction = 0.05\n'
+
+
+@pytest.fixture(scope="module")
+def prepared_spring(tmp_path_factory, taichi_runtime):
+    """The small bed prepared with rotation and the tangential spring: its history is a vector."""
+    folder = tmp_path_factory.mktemp("spring_beds")
+    (folder / "small.toml").write_text(_with_spring(SMALL_BED))
+    (folder / "file.toml").write_text(_with_spring(file_bed("small.npz")))
+    assert _cli("prepare", folder / "small.toml", "--out", folder / "small.npz", "--quiet") == 0
+    with np.load(folder / "small.npz") as data:
+        return folder, {k: data[k] for k in data.files}
+
+
+def test_spring_bed_file_holds_the_stretch_and_the_spin(prepared_spring):
+    _, a = prepared_spring
+    n, pairs = len(a["radii"]), a["history_pairs"]
+    stretch = a["history_pair_tangential_displacement"]
+    assert stretch.shape == (len(pairs), 3) and a["angular_velocities"].shape == (n, 3)
+    assert np.count_nonzero(np.linalg.norm(stretch, axis=1)) > n // 2     # the springs hold the bed
+    # each pair is stored from both sides: the partner sees the stretch negated
+    index = {(int(i), int(j)): m for m, (i, j) in enumerate(pairs)}
+    for m, (i, j) in enumerate(pairs[:200]):
+        assert np.array_equal(stretch[index[(int(j), int(i))]], -stretch[m])
+
+
+def test_spring_bed_loads_its_stretch_and_spin(prepared_spring):
+    import taichi_dem
+
+    folder, a = prepared_spring
+    sim = taichi_dem.Simulation(taichi_dem.load_scene(folder / "file.toml"))
+    engine, ids = sim.engine, sim.assembly.bed_indices
+    assert np.array_equal(engine.state.angular_velocity.to_numpy()[ids], a["angular_velocities"])
+    stretch = engine.history.value.tangential_displacement.to_numpy()
+    partner = engine.neighbours.partner.to_numpy()
+    count = engine.neighbours.partner_count.to_numpy()
+    loaded = {(int(ids[i]), int(ids[j])): m for m, (i, j) in enumerate(a["history_pairs"])}
+    checked = 0
+    for i in ids:
+        for k in range(int(count[i])):
+            m = loaded.get((int(i), int(partner[i, k])))
+            if m is not None:     # as saved, but for the first force evaluation's increment, v_t dt
+                saved = a["history_pair_tangential_displacement"][m]
+                assert np.linalg.norm(stretch[i, k] - saved) <= 1e-3 * np.linalg.norm(saved) + 1e-18
+                checked += 1
+    assert checked == len(a["history_pairs"])
+
+
+def test_spring_bed_released_with_no_impact_stays_quiet(prepared_spring):
+    folder, _ = prepared_spring
+    assert _cli("run", folder / "file.toml", "--out", folder / "release", "--quiet") == 0
+    summary = json.loads((folder / "release" / "summary.json").read_text())
+    assert summary["settle"]["method"] == "file"
+    assert summary["energy"]["parts_final"]["kinetic"] < QUIET_LIMIT
