@@ -136,3 +136,20 @@ def test_an_undecided_outcome_says_why():
     summary = c.summary()
     assert summary["decided"] is False and summary["incident"]["stuck"] is True
     assert summary["undecided_reason"].startswith("particle 1 (in contact)")
+
+
+def test_a_bed_sphere_loaded_at_rest_is_quiet_until_the_impact_adds_to_it():
+    """A sphere under the load of its neighbours stores elastic energy above the threshold at t = 0
+    without being able to leave; what counts is what it gains from the impact."""
+    c = _counter(2)
+    threshold = 0.01 * 0.5 * M * 0.6 ** 2
+    resting = [3.0 * threshold, 0.0]
+    c.set_resting([resting[0], 0.5 * M * 0.6 ** 2])     # the incident's own t = 0 energy is its impact energy
+    position = [[0, 0, TOP - R], [0, 0, TOP + R]]
+    still = [[0, 0, 0], [0, 0, 0]]
+    assert not _update_energy(c, position, still, [1, 1], [resting[0] + 1.5 * threshold, 0.0])
+    assert "above its resting energy" in c.summary()["undecided_reason"]
+    assert _update_energy(c, position, still, [1, 1], [resting[0] + 0.5 * threshold, -threshold])
+    restored = _counter(2)
+    restored.restore(c.state())
+    assert np.array_equal(restored.resting, c.resting) and restored.resting[1] == 0.0

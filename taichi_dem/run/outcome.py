@@ -7,11 +7,14 @@ paper ("one particle evolves" = the incident rebounds); `stuck` = the incident i
 Once ejected, a particle stays counted; its speed and direction are those at detection.
 
 Decision rule: the outcome is decided once the incident has touched the bed and every particle
-is either ejected, in free flight towards ejection, or quiet. Quiet means its free energy --
+is either ejected, in free flight towards ejection, or quiet. Quiet means bound: its free energy --
 kinetic + elastic stored in its contacts + adhesion potential (negative), pair energies split
-half and half -- is below DECIDE_ENERGY_FRACTION of the incident's impact energy: it cannot
-spring free, since what its contacts would give back does not pay for pulling them apart (the
-paper model's stick criterion, 2/5 F* (delta* - delta_p) < F_adh delta*, per particle). Kinetic
+half and half -- exceeds its resting energy (its free energy at t = 0, when the accepted bed was
+at rest; 0 for the incident) by less than DECIDE_ENERGY_FRACTION of the incident's impact energy:
+it cannot spring free, since what the impact gave it does not pay for pulling its contacts apart
+(the paper model's stick criterion, 2/5 F* (delta* - delta_p) < F_adh delta*, per particle). The
+resting energy matters in a prepared bed: a sphere held under the load of its neighbours stores
+elastic energy of the order of the threshold itself without being able to leave. Kinetic
 energy alone is not enough: at the turning point of a rebound it is zero. (Per particle, not
 summed: elastic waves keep ringing through a lattice, but spread over many particles they
 cannot lift one out of the bed.) A particle without contacts that is not on a clear
@@ -37,8 +40,8 @@ DECIDE_ENERGY_FRACTION = 0.01
 PATH_SAMPLES = 16
 
 RULE = (f"decided when the incident has touched the bed and every particle is ejected, in clear free flight "
-        f"to ejection, or quiet (kinetic + elastic + adhesion energy below {DECIDE_ENERGY_FRACTION} x the "
-        f"incident's impact energy)")
+        f"to ejection, or quiet (kinetic + elastic + adhesion energy above its value at t = 0 below "
+        f"{DECIDE_ENERGY_FRACTION} x the incident's impact energy)")
 
 
 class EjectionCounter:
@@ -53,6 +56,13 @@ class EjectionCounter:
         self.ejected = {}           # index -> record
         self.decided_time = None
         self.undecided_reason = "the incident has not touched the bed"
+        self.resting = None         # J per particle: free energy at t = 0 (set_resting)
+
+    def set_resting(self, free_energy):
+        """The free energy of each particle at t = 0, from which its gain is measured; the
+        incident's is 0 (its impact energy is what it brings)."""
+        self.resting = np.array(free_energy, dtype=np.float64)
+        self.resting[self.incident] = 0.0
 
     def _record(self, i, time, velocity, predicted=False):
         speed = float(np.linalg.norm(velocity))
@@ -118,6 +128,8 @@ class EjectionCounter:
             return False
         kinetic = 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity)
         energy = kinetic if free_energy is None else free_energy
+        if self.resting is not None:
+            energy = energy - self.resting
         threshold = DECIDE_ENERGY_FRACTION * self.impact_energy
         pending = np.ones(len(radius), dtype=bool)
         pending[list(self.ejected)] = False
@@ -126,7 +138,7 @@ class EjectionCounter:
         if len(lively):                           # a particle in contact can still spring free
             i = int(lively[0])
             self.undecided_reason = (f"particle {i} (in contact) still holds {energy[i]:.3g} J of kinetic + elastic "
-                                     f"+ adhesion energy, >= {threshold:.3g} J")
+                                     f"+ adhesion energy above its resting energy, >= {threshold:.3g} J")
             return False
         obstacles = None
         predicted = {}
@@ -162,9 +174,12 @@ class EjectionCounter:
         }
 
     def state(self):
-        return {"ejected": self.ejected, "decided_time": self.decided_time, "undecided_reason": self.undecided_reason}
+        return {"ejected": self.ejected, "decided_time": self.decided_time, "undecided_reason": self.undecided_reason,
+                "resting": None if self.resting is None else self.resting.tolist()}
 
     def restore(self, state):
         self.ejected = {int(k): v for k, v in state["ejected"].items()}
         self.decided_time = state["decided_time"]
         self.undecided_reason = state.get("undecided_reason")
+        if state.get("resting") is not None:
+            self.resting = np.array(state["resting"], dtype=np.float64)

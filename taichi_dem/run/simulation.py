@@ -105,6 +105,8 @@ class Simulation:
             if pressed is not None:
                 self.settle_report = pressed
             self.energy_initial = self.engine.energy()
+            if self.counter is not None:
+                self.counter.set_resting(self._free_energy())
             self._record_tracks_at_start()
         if pressed_file is not None:
             Path(pressed_file).unlink(missing_ok=True)
@@ -189,15 +191,18 @@ class Simulation:
         st = self.engine.state
         incident = self.counter.incident
         touched = int(st.first_contact_step[incident]) >= 0
-        parts = st.energy.to_numpy()           # fresh: _check_energy ran the energy kernel this chunk
-        column = {name: k for k, name in enumerate(ENERGY_PARTS)}
-        # What could set a particle free: its motion, the normal elastic energy of its contacts, their
-        # adhesion (negative). A tangential spring's energy is left out: in a bed at rest under load
-        # the springs stay stretched, and the Coulomb cap keeps them from pushing a particle loose.
-        free_energy = sum(parts[:, column[name]] for name in ("kinetic", "rotational", "elastic", "adhesion"))
         return self.counter.update(self.steps_done * self.dt, st.position.to_numpy(), st.velocity.to_numpy(),
                                    self.assembly.radius, self.assembly.mass, st.n_contacts.to_numpy(), touched,
-                                   free_energy)
+                                   self._free_energy())
+
+    def _free_energy(self):
+        """J per particle, from the energy kernel's last evaluation: what could set a particle free --
+        its motion, the normal elastic energy of its contacts, their adhesion (negative). A tangential
+        spring's energy is left out: in a bed at rest under load the springs stay stretched, and the
+        Coulomb cap keeps them from pushing a particle loose."""
+        parts = self.engine.state.energy.to_numpy()
+        column = {name: k for k, name in enumerate(ENERGY_PARTS)}
+        return sum(parts[:, column[name]] for name in ("kinetic", "rotational", "elastic", "adhesion"))
 
     # ------------------------------------------------------------------ helpers
     @property
