@@ -15,7 +15,7 @@ from pathlib import Path
 from .engine.runtime import MAX_THREADS
 from .errors import GuardTrip, SceneError, did_you_mean
 
-# Taichi backends --arch accepts (a backend the machine lacks falls back to cpu, with Taichi's warning)
+# Taichi backends --arch accepts (one the machine lacks is refused: engine/runtime.py)
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal", "opengl", "amdgpu")
 
 
@@ -157,21 +157,6 @@ def _check_run_folder(args, out_dir):
             raise SceneError(f"--overwrite cannot clear {str(out_dir)!r}: {exc.strerror or exc}") from None
 
 
-def _check_arch(scene, args):
-    """--arch other than cpu: refuse when Taichi would fall back to the CPU (it does so with only a warning)."""
-    if args.arch == "cpu":
-        return
-    from .engine import runtime
-
-    runtime.init(scene.simulation.precision, args.threads, args.arch)
-    from taichi.lang import impl
-
-    actual = str(impl.current_cfg().arch).rsplit(".", 1)[-1]
-    if actual in ("x64", "arm64"):
-        raise SceneError(f"--arch {args.arch}: Taichi finds no {args.arch} device on this machine and would run on "
-                         f"the CPU ({actual}); run with --arch cpu, or on a machine with that device")
-
-
 def outcome_text(summary):
     """`stuck` / `rebound at V m/s`, `ejected N`, or `undecided`; None for scenes without an impact."""
     outcome = summary.get("outcome")
@@ -216,7 +201,6 @@ def cmd_run(args):
                 if scene is None:
                     sim, summary = resume_run(out_dir, threads=args.threads, progress=not quiet, arch=args.arch)
                 else:
-                    _check_arch(scene, args)
                     sim = Simulation(scene, threads=args.threads, progress=not quiet, arch=args.arch)
                     print(f"{sim.assembly.n} particles, effects {list(scene.simulation.effects)}, "
                           f"integrator {scene.simulation.integrator}, {scene.simulation.precision}", file=info)
@@ -326,14 +310,17 @@ def cmd_prepare(args):
 
     raw = {k: v for k, v in scene.raw.items() if k not in ("impact", "particles")}
     scene = scene_from_dict(raw, source=scene.source, stem=scene.stem, base_dir=scene.base_dir)
+    from .run.simulation import Simulation, wants_settling
+
+    if scene.bed.prepared is None and not wants_settling(scene):
+        why = "bed.settle = false" if scene.bed.settle is False else \
+            "bed.settle is not set and the effects include neither gravity nor adhesion"
+        raise SceneError(f"{why}: nothing to prepare; set bed.settle = true")
     with stdout_to_stderr(args.json) as out:
         from .run import settle
-        from .run.simulation import Simulation
 
         info = sys.stderr if args.json else out
         sim = Simulation(scene, threads=args.threads, progress=not args.quiet, arch=args.arch)
-        if sim.settle_report is None:
-            raise SceneError("bed.settle = false: nothing to prepare; set bed.settle = true")
         write_output_file("--out", args.out, lambda path: settle.save_prepared(path, sim))
         report = sim.settle_report
         keys = ("coordination_mean", "surface_coordination_mean", "contactless_fraction", "max_force_ratio",

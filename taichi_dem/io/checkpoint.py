@@ -336,7 +336,7 @@ def load_for_resume(path):
     Builds the scene's particle arrays on the host (no Taichi) to know what the engine will
     allocate; the neighbour-row length follows the run's rule (simulation.neighbour_capacity, else
     the bound from the sizes with the default skin of half the smallest radius)."""
-    from ..engine.neighbours import capacity_bound
+    from ..engine.grid_layout import capacity_bound
     from ..scene import scene_from_dict
     from ..scene.assembly import assemble
 

@@ -7,6 +7,10 @@
 The host loop advances in chunks (serial mode: one kernel launch per chunk); between chunks it
 collects tracked-particle samples, checks the guards and the energy, counts ejections, writes
 frames and checkpoints, and reports progress. A bed is settled before t = 0 (see `settle`).
+
+Taichi is imported only once the host has checked everything it can (the scene's particles, a
+prepared bed, the time step, a checkpoint to resume), so bad input is refused before Taichi starts
+and prints its banner: this module imports no engine module at its top.
 """
 
 import math
@@ -23,9 +27,7 @@ from ..scene.parse import loaded_preparation
 from ..scene.periodic import LateralPeriod
 from . import settle as settling
 from ..errors import GuardTrip, SceneError
-from ..engine.neighbours import capacity_bound, grid_geometry
-from ..engine.integrate import TRIP_NAMES
-from ..engine.state import ENERGY_PARTS
+from ..engine.grid_layout import capacity_bound, grid_geometry
 from .ledger import EnergyLedger
 from .outcome import EjectionCounter
 from ..physics.mixing import mix
@@ -38,8 +40,6 @@ SERIAL_BELOW = 5000          # particles: below this, all loops serial and many 
 class Simulation:
     def __init__(self, scene, *, threads=None, progress=False, arch="cpu", resume=None):
         """`resume`: (arrays, meta) from checkpoint.load, to continue a checkpointed run."""
-        from ..engine.engine import Engine, EngineConfig
-
         self.wall_start = time.perf_counter()
         pressed, pressed_file = None, None
         if _pressed_with_others(scene):
@@ -62,6 +62,7 @@ class Simulation:
         self.dt, self.dt_max = choose_dt(sim.dt, self.t_rayleigh, self.t_contact, sim.allow_unstable)
         self.n_steps = max(int(math.ceil(sim.end_time / self.dt * (1.0 - 1e-12))), 1)
         runtime.init(sim.precision, threads, arch)
+        from ..engine.engine import Engine, EngineConfig
 
         skin = sim.skin if sim.skin is not None else 0.5 * float(asm.radius.min())
         capacity = sim.neighbour_capacity or capacity_bound(asm.radius, skin)
@@ -100,7 +101,7 @@ class Simulation:
         else:
             if prepared is not None:
                 self.settle_report = settling.load_prepared(self, prepared)
-            elif self._wants_settling():
+            elif wants_settling(scene):
                 self.settle()
             if pressed is not None:
                 self.settle_report = pressed
@@ -126,14 +127,6 @@ class Simulation:
         if bed.kind != "file":
             return None
         return settling.read_prepared(Path(self.scene.base_dir) / bed.path, len(self.assembly.bed_indices))
-
-    def _wants_settling(self):
-        bed = self.scene.bed
-        if bed is None:
-            return False
-        if bed.settle is not None:
-            return bed.settle
-        return bool({"gravity", "adhesion"} & set(self.scene.simulation.effects))
 
     def settle(self):
         """Bring the bed to rest before t = 0 (run/settle.py): random beds under gravity by the
@@ -200,6 +193,8 @@ class Simulation:
         its motion, the normal elastic energy of its contacts, their adhesion (negative). A tangential
         spring's energy is left out: in a bed at rest under load the springs stay stretched, and the
         Coulomb cap keeps them from pushing a particle loose."""
+        from ..engine.state import ENERGY_PARTS
+
         parts = self.engine.state.energy.to_numpy()
         column = {name: k for k, name in enumerate(ENERGY_PARTS)}
         return sum(parts[:, column[name]] for name in ("kinetic", "rotational", "elastic", "adhesion"))
@@ -274,6 +269,8 @@ class Simulation:
                 self.engine.advance(target - self.steps_done)
 
     def _check_guards(self):
+        from ..engine.integrate import TRIP_NAMES
+
         trip = self.engine.guard.decode()
         if trip is None:
             return
@@ -480,6 +477,16 @@ class Simulation:
             summary["trip"] = {"message": str(trip), "step": trip.step, "particle": trip.particle,
                                "quantity": trip.quantity, "suggested_dt": trip.suggested_dt}
         return summary
+
+
+def wants_settling(scene):
+    """Whether the run settles its bed before t = 0: bed.settle, by default under gravity or adhesion."""
+    bed = scene.bed
+    if bed is None:
+        return False
+    if bed.settle is not None:
+        return bed.settle
+    return bool({"gravity", "adhesion"} & set(scene.simulation.effects))
 
 
 def _pressed_with_others(scene):

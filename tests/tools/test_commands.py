@@ -103,7 +103,8 @@ def test_help_of_every_kind_gives_units_and_defaults(argv, words):
 
 
 def test_arch_without_its_device_is_refused(tmp_path):
-    """In its own process: Taichi can be initialised once per process."""
+    """In its own process: Taichi can be initialised once per process. Only a started Taichi knows the
+    device is missing; what it printed on the way (its banner, its fallback warning) is not shown."""
     import os
     import subprocess
     import sys
@@ -118,8 +119,9 @@ def test_arch_without_its_device_is_refused(tmp_path):
     if done.returncode == 0:
         pytest.skip("this machine has CUDA")
     assert done.returncode == 2 and done.stdout == ""
-    last = done.stderr.strip().splitlines()[-1]
-    assert last.startswith("error: --arch cuda") and "--arch cpu" in last
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "[Taichi]" not in done.stderr, done.stderr
+    assert lines[0].startswith("error: --arch cuda") and "--arch cpu" in lines[0]
     assert not (tmp_path / "r").exists()
 
 
