@@ -35,6 +35,8 @@ from packing.bed import Bed
 from packing.errors import PackingError
 
 BED_SUFFIXES = (".npz", ".vtu", ".xdmf")
+# the arrays of an .npz bed (a bed prepared by taichi-dem adds its own)
+NPZ_ENTRIES = ("positions", "radii", "box_min", "box_max", "periodic", "seed", "params")
 _XDMF_INFORMATION_NAME = "taichi_dem.packing.bed"
 SAVED_FILE_MODE = 0o644
 

@@ -30,6 +30,7 @@ from ..errors import SceneError
 from .output import atomic_write_bytes
 
 CHECKPOINT_NAME = "checkpoint.npz"
+META_ENTRY = "__meta__"   # the archive entry holding the metadata (JSON): what marks an .npz as a checkpoint
 FORMAT = 3            # 2: history as one struct per contact slot (walls after the pair rows);
                       # 3: the lengths of tracks.csv and energy.csv written so far, not their rows
 
@@ -59,7 +60,8 @@ ENERGY_KEYS = ("kinetic", "elastic", "adhesion", "gravity", "dissipated_plastic"
 
 def save(path, arrays, meta):
     buffer = io.BytesIO()
-    np.savez(buffer, __meta__=np.array(json.dumps(meta)), **{k.replace(".", "__"): v for k, v in arrays.items()})
+    entries = {k.replace(".", "__"): v for k, v in arrays.items()}
+    np.savez(buffer, **{META_ENTRY: np.array(json.dumps(meta))}, **entries)
     atomic_write_bytes(path, buffer.getvalue())
 
 
@@ -85,10 +87,10 @@ def load(path):
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files"):
                 raise ValueError("a single array, not an .npz archive")
-            if "__meta__" not in data.files:
-                raise ValueError("no __meta__ entry")
-            meta_text = str(data["__meta__"])
-            arrays = {k.replace("__", "."): data[k] for k in data.files if k != "__meta__"}
+            if META_ENTRY not in data.files:
+                raise ValueError(f"no {META_ENTRY} entry")
+            meta_text = str(data[META_ENTRY])
+            arrays = {k.replace("__", "."): data[k] for k in data.files if k != META_ENTRY}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         detail = "not an .npz archive" if "pickled" in str(exc) else _one_line(exc)
         raise SceneError(f"'{path}' is not a readable checkpoint (truncated, damaged, or not written by "

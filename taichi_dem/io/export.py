@@ -1,12 +1,16 @@
 """`taichi-dem export INPUT OUT`: a checkpoint or a bed file as a mesh for ParaView.
 
 INPUT is a run folder (its final state, final.npz, written when the run ended; else its last
-checkpoint, checkpoint.npz), a final.npz or checkpoint.npz, or a bed saved by `taichi-dem pack` (.npz, .vtu,
-.xdmf). OUT, by extension: for a checkpoint .vtu, .vtk or .xdmf (meshio; .xdmf needs h5py), for a
-bed the bed formats .npz, .vtu or .xdmf. Points carry `radius` (and for checkpoints `velocity`,
-`force`, `n_contacts`, `id`, `ejected`). Both files are checked before anything is written.
+checkpoint, checkpoint.npz), a final.npz or checkpoint.npz, or a bed saved by `taichi-dem pack` or
+`prepare` (.npz, .vtu, .xdmf). An .npz is told by its entries, not its name, so a renamed checkpoint
+is still one; only an .npz too damaged to tell goes by its name. OUT, by extension: for a checkpoint
+.vtu, .vtk or .xdmf (meshio; .xdmf needs h5py), for a bed the bed formats .npz, .vtu or .xdmf.
+Points carry `radius` (and for checkpoints `velocity`, `force`, `n_contacts`, `id`, `ejected`).
+Both files are checked before anything is written.
 """
 
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +36,35 @@ def _state_file(source):
         return source / checkpoint.CHECKPOINT_NAME, "the last checkpoint (the run has not ended: no final.npz)"
     raise SceneError(f"export: {str(source)!r} holds neither {FINAL_NAME} nor {checkpoint.CHECKPOINT_NAME}; give a "
                      f"folder written by taichi-dem run, or a bed file")
+
+
+def _npz_entries(path):
+    """The entry names of an .npz (its index alone), or None when it cannot be read as an archive."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return set(data.files) if hasattr(data, "files") else None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
+        return None
+
+
+def _is_run_state(source):
+    """Whether INPUT is a run's state (a run folder, a checkpoint or final state) rather than a bed: an
+    .npz by its entries; one whose entries say neither by its name, so that the loader it was meant
+    for says what is wrong with it."""
+    import packing
+
+    from . import checkpoint
+
+    if source.is_dir():
+        return True
+    if source.suffix.lower() != ".npz":
+        return False
+    entries = _npz_entries(source) or set()
+    if checkpoint.META_ENTRY in entries:
+        return True
+    if entries & set(packing.io.NPZ_ENTRIES):
+        return False
+    return source.name in (checkpoint.CHECKPOINT_NAME, FINAL_NAME)
 
 
 def _checkpoint_mesh(path):
@@ -60,7 +93,7 @@ def export(source, target):
     source, target = Path(source), Path(target)
     if not source.exists():
         raise SceneError(f"export: {str(source)!r} does not exist; give a run folder, a checkpoint.npz or a bed file")
-    if source.is_dir() or source.name in ("checkpoint.npz", FINAL_NAME):
+    if _is_run_state(source):
         check_output_file("export: OUT", target, CHECKPOINT_TARGETS)
         if target.suffix.lower() == ".xdmf":
             try:

@@ -1,7 +1,8 @@
 """Checkpoints and bed files are validated on load, before anything else (issue 13, items 6 and 7).
 
 Each damaged file ends in one `error:` line and exit 2 for `run --resume` and `export`; the run
-folder is left exactly as it was and no output file appears.
+folder is left exactly as it was and no output file appears. `export` tells an .npz by its entries,
+so a renamed checkpoint or bed file exports as what it holds.
 """
 
 import shutil
@@ -189,3 +190,44 @@ def test_plot_of_a_run_with_a_damaged_summary(tmp_path, finished_run, capsys):
     code, err = run_cli(["plot", "fig5", run, "--out", out], capsys)
     assert code == 2 and "summary.json' is not readable JSON" in one_error(err)
     assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- export judges an .npz by its entries
+
+def test_a_renamed_checkpoint_exports_as_the_original(tmp_path, finished_run, capsys):
+    renamed = tmp_path / "mystate.npz"
+    shutil.copyfile(finished_run / checkpoint.CHECKPOINT_NAME, renamed)
+    code, _ = run_cli(["export", finished_run / checkpoint.CHECKPOINT_NAME, tmp_path / "original.vtu"], capsys)
+    assert code == 0
+    code, err = run_cli(["export", renamed, tmp_path / "renamed.vtu"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "renamed.vtu").read_bytes() == (tmp_path / "original.vtu").read_bytes()
+
+
+@pytest.mark.parametrize("name", ["mybed.npz", checkpoint.CHECKPOINT_NAME, "final.npz"])
+def test_a_renamed_bed_file_exports_as_a_bed(name, bed, tmp_path, capsys):
+    renamed = tmp_path / name
+    shutil.copyfile(bed, renamed)
+    target = tmp_path / "copy.npz"
+    code, err = run_cli(["export", renamed, target], capsys)
+    assert code == 0, err
+    with np.load(bed) as original, np.load(target) as copy:
+        assert sorted(copy.files) == sorted(original.files)
+        for key in original.files:
+            assert np.array_equal(copy[key], original[key])
+
+
+RENAMED_CASES = [(truncate, "not a readable bed file"), (missing_meta_key, "has no 'energy_initial'"),
+                 (wrong_format, "format 99")]
+
+
+@pytest.mark.parametrize("change, words", RENAMED_CASES, ids=[c[0].__name__ for c in RENAMED_CASES])
+def test_a_renamed_damaged_checkpoint_is_refused(change, words, tmp_path, finished_run, capsys):
+    """Readable entries say checkpoint: its own checks speak; unreadable ones leave only the name (a bed's)."""
+    renamed = tmp_path / "mystate.npz"
+    shutil.copyfile(finished_run / checkpoint.CHECKPOINT_NAME, renamed)
+    change(renamed)
+    target = tmp_path / "state.vtu"
+    code, err = run_cli(["export", renamed, target], capsys)
+    assert code == 2 and words in one_error(err), err
+    assert not target.exists()
