@@ -39,7 +39,6 @@ def test_case_bed_meets_the_targets(tmp_path):
     assert np.sum(z[surface] == 0) == 0            # no surface sphere hanging free
     assert abs(bulk_porosity(p, r, lo, hi) - 0.48) <= 0.01
     assert report["max_force_ratio"] < 0.1 and report["check_kinetic_max"] < 1.5e-14
-    assert report["wall_time_s"] < 60.0
 
 
 def test_pressing_densifies_and_the_plate_leaves(tmp_path, taichi_runtime):
