@@ -5,6 +5,7 @@ sphere hitting a wall, a ~150-step scene.
 """
 
 import csv
+import hashlib
 import json
 import os
 import signal
@@ -299,3 +300,89 @@ def test_dask_engine_runs_the_same_subprocess(tmp_path, reference, monkeypatch):
     assert cli.main(["sweep", str(path), "--out", str(out), "--quiet", "--scheduler", "tcp://scheduler:8786"]) == 0
     assert [task.threads for task in submitted] == [1]
     assert compared(read_rows(out)) == compared(read_rows(reference)[:1])
+
+
+# ----------------------------------------------------------------------------- linked grid keys
+
+LINKED = """
+    scene = "wall.toml"
+    [set]
+    "simulation.end_time" = 3e-7
+    [grid]
+    "particles.0.velocity, particles.0.diameter" = [[[0.0, 0.0, -0.5], 5.5e-5], [[0.0, 0.0, -0.3], 4e-5]]
+    "simulation.dt" = ["auto", 1e-6]
+    """
+
+
+def test_linked_keys_are_one_axis_of_the_product(tmp_path):
+    loaded = sweep.load_sweep(write_sweep(tmp_path, LINKED))
+    points = sweep.expand_grid(loaded)
+    assert loaded.keys == ["particles.0.velocity", "particles.0.diameter", "simulation.dt"]
+    assert [dict(p.values)["particles.0.diameter"] for p in points] == [5.5e-5, 5.5e-5, 4e-5, 4e-5]
+    assert [dict(p.values)["particles.0.velocity"][2] for p in points] == [-0.5, -0.5, -0.3, -0.3]
+    assert [dict(p.values)["simulation.dt"] for p in points] == ["auto", 1e-6] * 2
+    overrides = ("simulation.end_time=3e-07", "particles.0.velocity=[0.0, 0.0, -0.3]",
+                 "particles.0.diameter=4e-05", 'simulation.dt="auto"')
+    assert points[2].overrides == overrides
+    # the id: the grid position and the first 8 hex digits of the SHA-256 of the overrides, one a line
+    digest = hashlib.sha256("\n".join(overrides).encode()).hexdigest()[:8]
+    assert points[2].run_id == f"0002-{digest}"
+    # the spaces around the comma are not part of the key: the same sweep
+    tight = sweep.load_sweep(write_sweep(tmp_path, LINKED.replace("velocity, particles", "velocity,particles")))
+    assert sweep.definition(tight, 1) == sweep.definition(loaded, 1)
+    assert [p.run_id for p in sweep.expand_grid(tight)] == [p.run_id for p in points]
+
+
+def test_linked_keys_resume_and_refuse_like_single_ones(tmp_path):
+    out = tmp_path / "out"
+    stored = sweep.definition(sweep.load_sweep(write_sweep(tmp_path, LINKED)), 1)
+    atomic_write_text(out / sweep.DEFINITION, json.dumps(stored))
+    sweep.check_out_dir(out, stored)
+    grown = LINKED.replace("4e-5]]", "4e-5], [[0.0, 0.0, -0.2], 3e-5]]")
+    sweep.check_out_dir(out, sweep.definition(sweep.load_sweep(write_sweep(tmp_path, grown)), 1))
+    changed = LINKED.replace("4e-5]]", "3e-5]]")
+    with pytest.raises(SceneError, match=r"holds a different sweep \(grid changed\)"):
+        sweep.check_out_dir(out, sweep.definition(sweep.load_sweep(write_sweep(tmp_path, changed)), 1))
+
+
+def test_linked_keys_give_one_results_column_each(tmp_path):
+    class FinishedRuns:
+        def results(self, tasks):
+            for task in tasks:
+                os.makedirs(task.run_dir)
+                atomic_write_text(os.path.join(task.run_dir, sweep.SUMMARY), '{"status": "ok", "wall_time_s": 1.0}')
+                yield task, sweep.read_result(sweep.Path(task.run_dir), task.run_id)
+
+    loaded = sweep.load_sweep(write_sweep(tmp_path, LINKED))
+    points = sweep.expand_grid(loaded)
+    sweep.run_sweep(loaded, points, {}, tmp_path / "out", FinishedRuns(), threads=1, progress=False)
+    rows = read_rows(tmp_path / "out")
+    assert list(rows[0]) == ["particles.0.velocity", "particles.0.diameter", "simulation.dt", *sweep.RESULT_COLUMNS]
+    assert [(r["particles.0.velocity"], r["particles.0.diameter"]) for r in rows[1:3]] == [
+        ("[0.0, 0.0, -0.5]", "5.5e-05"), ("[0.0, 0.0, -0.3]", "4e-05")]
+    assert [r["run_id"] for r in rows] == [p.run_id for p in points]
+
+
+@pytest.mark.parametrize("value, quoted", [("0.5", "0.5"), ("[[0.0, 0.0, -0.5]]", "[[0.0, 0.0, -0.5]]"),
+                                           ('"fast"', '"fast"')])
+def test_a_malformed_linked_value_is_a_one_line_error(tmp_path, capsys, value, quoted):
+    path = write_sweep(tmp_path, LINKED.replace("[[[0.0, 0.0, -0.5], 5.5e-5],", f"[{value},"))
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    message = capsys.readouterr().err.strip()
+    assert message.startswith("error: ") and "\n" not in message
+    assert "'particles.0.velocity,particles.0.diameter'" in message and f"value {quoted} " in message
+    assert "list of 2 values, one per key" in message
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("grid, words", [
+    ('"a.b,,c.d" = [[1, 2]]', ["'a.b,,c.d'", "empty key"]),
+    ('"a.b,a.b" = [[1, 2]]', ["'a.b,a.b'", "'a.b' twice"]),
+    ('"a.b,c.d" = [[1, 2]]\n"c.d" = [3]', ["'c.d'", "two [grid] keys"]),
+])
+def test_linked_keys_that_overlap_are_refused(tmp_path, grid, words):
+    with pytest.raises(SceneError) as error:
+        sweep.load_sweep(write_sweep(tmp_path, f'scene = "wall.toml"\n[grid]\n{grid}\n'))
+    for word in words:
+        assert word in str(error.value)

@@ -14,8 +14,12 @@ arrays: `particles.0.velocity`):
     "impact.speed" = [0.2, 0.6, 1.2]
     "impact.offset" = [[0.0, 0.0], [1.3e-5, -7e-6]]
     "bed.seed" = [1, 2]
+    "bed.mean,bed.std,impact.diameter" = [[40e-6, 4.36e-6, 40e-6], [55e-6, 6e-6, 55e-6]]
 
 The runs are the Cartesian product of the grid, keys in file order, the last key varying fastest.
+A linked key, dotted keys joined by commas, is one axis of the grid: its keys vary together, each
+value a list of one value per key in the key's order (any other value is refused naming the key).
+The spaces around its commas are dropped, and a dotted key may be in one grid key only.
 Run number i has the id `<i zero-padded>-<8 hex digits of a hash of its overrides>` and writes into
 `DIR/runs/<run id>/` (the `run` command's summary.json and tracks.csv, plus run.log with its
 output). Every grid point is checked with the scene loader before anything runs: a point the
@@ -23,18 +27,27 @@ loader refuses is recorded as failed without running; when no point loads (a mis
 say) the sweep is refused with exit 2.
 
 Results: `DIR/results.csv`, one row per finished run in grid order, rewritten atomically after each
-run. Columns: one per grid key, named by the dotted key verbatim (strings as written, other values
-as TOML text, e.g. `[0.0, 1.3e-05]`), then `run_id`, `status` (ok/failed), `ejected_count`,
-`stuck` (true/false), `rebound_speed` (m/s), `wall_time_s` and `error` (the failed run's one-line
-message). The outcome columns are empty for failed runs and for scenes without an `[impact]`.
+run. Columns: one per dotted key of the grid (a linked key's one by one), named by the dotted key
+verbatim (strings as written, other values as TOML text, e.g. `[0.0, 1.3e-05]`), then `run_id`,
+`status` (ok/failed), `ejected_count`, `stuck` (true/false), `rebound_speed` (m/s), `wall_time_s`
+and `error` (the failed run's one-line message). The outcome columns are empty for failed runs and
+for scenes without an `[impact]`.
 
 Nothing lost: a run is finished exactly when its summary.json exists (the run writes it last,
 atomically). Started again with the same command and `--out`, a sweep keeps the finished runs,
 deletes the folders of runs that never finished and runs those again, so its results.csv equals
 that of an uninterrupted sweep (apart from wall_time_s). Failed runs without a summary are run
 again too, since their failure may have been the interruption. `DIR/sweep.json` holds the sweep's
-definition (scene path and text hash, [set], [grid], threads per run); a DIR made by a different
-definition is refused.
+definition (scene path and text hash, [set], [grid] with each linked key as one key, threads per
+run); a DIR made by a different definition is refused.
+
+Beds: before the runs, each distinct random bed (run/settle.bed_key) is prepared once into
+`DIR/beds/<key>.npz` by `taichi-dem prepare` (its output in `DIR/beds/<key>.log`), up to `--workers`
+beds side by side, each with --threads-per-run threads; its runs load it (`bed.prepared`). A bed
+already there is reused. With --scheduler the beds are prepared the same way on this machine, not
+on the cluster, before the runs are sent. The runs of a bed whose preparation failed are not run:
+they are failed rows whose error is the preparation's `error:` line and where its log is, and they
+get no run folder; a restarted sweep prepares that bed once more.
 
 One sweep at a time per DIR: the sweep holds an `fcntl` lock on `DIR/.lock` (holding its pid) while
 it runs; a second sweep on the same DIR is refused naming that pid. The kernel drops the lock of a
@@ -107,7 +120,12 @@ class Sweep:
     scene: Path           # the scene file, absolute
     scene_text: str
     fixed: tuple          # (dotted key, value) from [set], applied to every run
-    grid: tuple           # (dotted key, tuple of values) in file order
+    grid: tuple           # (grid key, tuple of values) in file order; a linked key's values are lists
+
+    @property
+    def keys(self) -> list:
+        """The dotted keys of the grid in file order, a linked key's one by one: the grid columns of results.csv."""
+        return [key for name, _ in self.grid for key in linked_keys(name)]
 
 
 @dataclass(frozen=True)
@@ -158,11 +176,32 @@ def _table(raw, name, path):
     return items
 
 
-def _grid_values(key, values, path):
+def linked_keys(name) -> tuple:
+    """The dotted keys a grid key names: one, or several joined by commas (varied together)."""
+    return tuple(name.split(","))
+
+
+def _grid_key(name, path):
+    """A grid key with the spaces around its commas dropped, so that they do not change the sweep."""
+    keys = [key.strip() for key in name.split(",")]
+    if "" in keys:
+        raise SceneError(f"[grid] '{name}' in sweep file '{path}' names an empty key; join dotted keys by single "
+                         f"commas, e.g. \"bed.mean,bed.std\" = [[40e-6, 4.36e-6], [55e-6, 6e-6]]")
+    for key in keys:
+        if keys.count(key) > 1:
+            raise SceneError(f"[grid] '{name}' in sweep file '{path}' names '{key}' twice; keep one")
+    return ",".join(keys)
+
+
+def _grid_values(name, values, path):
     if not isinstance(values, list) or not values:
-        raise SceneError(f"[grid] '{key}' = {values!r} in sweep file '{path}' must be a non-empty list of "
+        raise SceneError(f"[grid] '{name}' = {values!r} in sweep file '{path}' must be a non-empty list of "
                          f"values to sweep; for one value write [{toml_text(values)}] or move it to [set]")
+    keys = linked_keys(name)
     for value in values:
+        if len(keys) > 1 and not (isinstance(value, list) and len(value) == len(keys)):
+            raise SceneError(f"[grid] '{name}' value {toml_text(value)} in sweep file '{path}' must be a list of "
+                             f"{len(keys)} values, one per key ({', '.join(keys)})")
         toml_text(value)
     return tuple(values)
 
@@ -190,12 +229,20 @@ def load_sweep(path) -> Sweep:
     except SceneError as exc:
         raise SceneError(f"scene = {scene!r} in sweep file '{path}': {exc}") from None
     fixed = _table(raw, "set", path)
-    grid = [(key, _grid_values(key, values, path)) for key, values in _table(raw, "grid", path)]
+    grid = []
+    for name, values in _table(raw, "grid", path):
+        name = _grid_key(name, path)
+        grid.append((name, _grid_values(name, values, path)))
     if not grid:
         raise SceneError(f"sweep file '{path}' has no [grid]; add one, e.g. [grid] \"impact.speed\" = [0.2, 0.6]")
-    for key, _ in grid:
-        if any(key == fixed_key for fixed_key, _ in fixed):
-            raise SceneError(f"'{key}' is in both [set] and [grid] of sweep file '{path}'; keep one")
+    for name, _ in grid:
+        for key in linked_keys(name):
+            if any(key == fixed_key for fixed_key, _ in fixed):
+                raise SceneError(f"'{key}' is in both [set] and [grid] of sweep file '{path}'; keep one")
+            others = [other for other, _ in grid if key in linked_keys(other)]
+            if len(others) > 1:
+                raise SceneError(f"'{key}' is in two [grid] keys of sweep file '{path}' "
+                                 f"({' and '.join(repr(other) for other in others)}); keep one")
     for _, value in fixed:
         toml_text(value)
     return Sweep(source=path, scene=scene_path, scene_text=scene_text, fixed=tuple(fixed), grid=tuple(grid))
@@ -208,14 +255,16 @@ def run_id(index, width, overrides) -> str:
 
 
 def expand_grid(sweep: Sweep) -> list:
-    """The Cartesian product of the grid in file order, the last key varying fastest."""
-    keys = [key for key, _ in sweep.grid]
+    """The Cartesian product of the grid in file order, the last key varying fastest; a linked key is
+    one axis whose values are spread over its dotted keys."""
+    names = [name for name, _ in sweep.grid]
     combinations = list(itertools.product(*(values for _, values in sweep.grid)))
     width = max(4, len(str(len(combinations) - 1)))
     fixed = tuple(f"{key}={toml_text(value)}" for key, value in sweep.fixed)
     points = []
     for index, combination in enumerate(combinations):
-        values = tuple(zip(keys, combination))
+        values = tuple(item for name, value in zip(names, combination)
+                       for item in (zip(linked_keys(name), value) if "," in name else [(name, value)]))
         overrides = fixed + tuple(f"{key}={toml_text(value)}" for key, value in values)
         points.append(GridPoint(run_id(index, width, overrides), values, overrides))
     return points
@@ -440,15 +489,25 @@ def result_from_summary(summary) -> RunResult | None:
                      rebound_speed=incident.get("rebound_speed"), wall_time_s=summary.get("wall_time_s"))
 
 
+def error_line(log_text: str) -> str | None:
+    """The process's own last `error:` line, without the prefix; None if it wrote none."""
+    errors = [line.strip() for line in log_text.splitlines() if line.strip().startswith("error:")]
+    return errors[-1][len("error:"):].strip() if errors else None
+
+
+def how_it_ended(returncode: int | None) -> str:
+    if returncode is not None and returncode < 0:
+        return f"killed by signal {signal.Signals(-returncode).name}"
+    return f"exit status {returncode}"
+
+
 def error_from_log(log_text: str, returncode: int | None, run_id: str) -> str:
     """The run's own last `error:` line, else what is known about how it ended."""
-    lines = [line.strip() for line in log_text.splitlines()]
-    errors = [line for line in lines if line.startswith("error:")]
-    if errors:
-        return errors[-1][len("error:"):].strip()
-    if returncode is not None and returncode < 0:
-        return f"killed by signal {signal.Signals(-returncode).name}; see {RUNS}/{run_id}/{RUN_LOG}"
-    return f"exit status {returncode} and no {SUMMARY}; see {RUNS}/{run_id}/{RUN_LOG}"
+    line = error_line(log_text)
+    if line is not None:
+        return line
+    missing = "" if returncode is not None and returncode < 0 else f" and no {SUMMARY}"
+    return f"{how_it_ended(returncode)}{missing}; see {RUNS}/{run_id}/{RUN_LOG}"
 
 
 def read_result(run_dir: Path, run_id: str, returncode: int | None = None) -> RunResult:
@@ -464,15 +523,48 @@ def read_result(run_dir: Path, run_id: str, returncode: int | None = None) -> Ru
     return RunResult("failed", error=error_from_log(log_text, returncode, run_id))
 
 
+def run_logged(command, log_path: Path, live=None) -> int:
+    """Run a subprocess with its output in `log_path`; returns its exit status."""
+    with open(log_path, "wb") as log:
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=child_env())
+        with live.watch(process) if live is not None else contextlib.nullcontext():
+            return process.wait()
+
+
 def execute_run(task: RunTask, live=None) -> RunResult:
     """Run one grid point as a `taichi-dem run` subprocess; on a Dask worker this is the task."""
     run_dir = Path(task.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    with open(run_dir / RUN_LOG, "w") as log:
-        process = subprocess.Popen(task.command(), stdout=log, stderr=subprocess.STDOUT, env=child_env())
-        with live.watch(process) if live is not None else contextlib.nullcontext():
-            returncode = process.wait()
+    returncode = run_logged(task.command(), run_dir / RUN_LOG, live)
     return read_result(run_dir, task.run_id, returncode)
+
+
+@dataclass(frozen=True)
+class BedTask:
+    """One distinct bed to prepare, from the scene and overrides of the first run that has it."""
+    key: str                    # run/settle.bed_key
+    scene: str
+    overrides: tuple
+    path: str                   # DIR/beds/<key>.npz; its log beside it, <key>.log
+    threads: int
+
+    def command(self):
+        command = [sys.executable, "-m", "taichi_dem.cli", "prepare", self.scene, "--out", self.path,
+                   "--threads", str(self.threads), "--quiet"]
+        for override in self.overrides:
+            command += ["--set", override]
+        return command
+
+
+def execute_prepare(task: BedTask, live=None) -> str:
+    """Prepare one bed as a `taichi-dem prepare` subprocess; returns "" when its file was written, else
+    the preparation's one-line error and where its log is."""
+    log_path = Path(task.path).with_suffix(".log")
+    returncode = run_logged(task.command(), log_path, live)
+    if returncode == 0 and Path(task.path).is_file():
+        return ""
+    why = error_line(log_path.read_text(errors="replace")) or how_it_ended(returncode)
+    return f"bed not prepared: {why}; see {BEDS}/{log_path.name}"
 
 
 # ----------------------------------------------------------------------------- engines
@@ -513,7 +605,11 @@ class LocalPool:
 
     def results(self, tasks):
         """Yield (task, result) as runs finish."""
-        futures = {self.executor.submit(execute_run, task, self.live): task for task in tasks}
+        return self.completed(execute_run, tasks)
+
+    def completed(self, work, items):
+        """Yield (item, work(item, live)) as the items finish, `workers` at a time."""
+        futures = {self.executor.submit(work, item, self.live): item for item in items}
         for future in as_completed(futures):
             yield futures[future], future.result()
 
@@ -713,8 +809,10 @@ class SweepProgress:
 
 # ----------------------------------------------------------------------------- the command
 
-def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threads: int, progress: bool):
-    """Run the grid points not finished yet; returns {run id: RunResult} for every point."""
+def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threads: int, progress: bool,
+              bed_workers: int = 1):
+    """Run the grid points not finished yet, after preparing their beds `bed_workers` at a time;
+    returns {run id: RunResult} for every point."""
     write_sweep_file(out_dir / DEFINITION, json.dumps(definition(sweep, threads), indent=2) + "\n")
     results, pending = {}, []
     runs = out_dir.resolve() / RUNS      # DIR itself may be a link; nothing below it is followed
@@ -730,8 +828,9 @@ def run_sweep(sweep: Sweep, points, refused: dict, out_dir: Path, pool, *, threa
             # Started by an interrupted sweep, or failed (or a link): its files may be partial, so start afresh.
             remove_run_dir(run_dir)
             pending.append(RunTask(point.run_id, str(sweep.scene), point.overrides, str(run_dir), threads))
-    pending = prepare_beds(pending, out_dir, threads, progress)
-    grid_keys = [key for key, _ in sweep.grid]
+    pending, bed_failures = prepare_beds(pending, out_dir, threads, bed_workers, progress)
+    results.update(bed_failures)
+    grid_keys = sweep.keys
     write_sweep_file(out_dir / RESULTS, results_csv(grid_keys, points, results))
     bar = SweepProgress(len(points), results, enabled=progress)
     for task, result in pool.results(pending):
@@ -752,42 +851,48 @@ def write_sweep_file(path: Path, text: str):
                          f"'{path.parent / RUNS}': make room, then run the same command again to resume") from None
 
 
-def prepare_beds(pending, out_dir: Path, threads: int, progress: bool):
+def prepare_beds(pending, out_dir: Path, threads: int, workers: int, progress: bool):
     """Prepare each distinct bed of the pending runs once, into DIR/beds/<key>.npz (key: a hash of
-    the bed, materials, effects and preparation), and point its runs at it (`bed.prepared`).
-    A bed prepared by an earlier (interrupted) sweep is reused; a bed whose preparation fails is
-    left to its runs, which then fail with the preparation's error."""
+    the bed, materials, effects and preparation), up to `workers` at a time on this machine, and point
+    its runs at it (`bed.prepared`). A bed prepared by an earlier (interrupted) sweep is reused.
+    Returns (the tasks to run, {run id: failed RunResult}): the runs of a bed whose preparation failed
+    are not run but failed with its error, so a later sweep tries that bed again."""
     from ..run.settle import bed_key
     from ..scene.parse import load_scene, loaded_preparation
 
     beds = out_dir.resolve() / BEDS
-    out, failed = [], set()
+    keys, to_prepare = {}, {}
     for task in pending:
         try:
             scene = load_scene(task.scene, task.overrides)
         except SceneError:
-            out.append(task)            # the run reports the error
-            continue
+            continue                    # the run reports the error
         if not loaded_preparation(scene):
-            out.append(task)
             continue
-        key = bed_key(scene)
+        key = keys[task.run_id] = bed_key(scene)
         path = beds / f"{key}.npz"
-        if not path.is_file() and key not in failed:
-            beds.mkdir(parents=True, exist_ok=True)
-            command = [sys.executable, "-m", "taichi_dem.cli", "prepare", task.scene, "--out", str(path),
-                       "--threads", str(threads), "--quiet"]
-            for override in task.overrides:
-                command += ["--set", override]
+        if not path.is_file() and key not in to_prepare:
+            to_prepare[key] = BedTask(key, task.scene, task.overrides, str(path), threads)
             if progress:
                 sys.stderr.write(f"preparing bed {key} (for run {task.run_id})\n")
-            with open(beds / f"{key}.log", "wb") as log:
-                if subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=child_env()).returncode != 0:
-                    failed.add(key)
-        if path.is_file():
-            task = replace(task, overrides=tuple(task.overrides) + (f"bed.prepared={toml_text(str(path))}",))
-        out.append(task)
-    return out
+    errors = {}
+    if to_prepare:
+        beds.mkdir(parents=True, exist_ok=True)
+        with contextlib.closing(LocalPool(min(workers, len(to_prepare)))) as preparer:
+            for bed, error in preparer.completed(execute_prepare, to_prepare.values()):
+                if error:
+                    errors[bed.key] = error
+    tasks, failed = [], {}
+    for task in pending:
+        key = keys.get(task.run_id)
+        if key in errors:
+            failed[task.run_id] = RunResult("failed", error=errors[key])
+        elif key is not None:
+            prepared = f"bed.prepared={toml_text(str(beds / f'{key}.npz'))}"
+            tasks.append(replace(task, overrides=tuple(task.overrides) + (prepared,)))
+        else:
+            tasks.append(task)
+    return tasks, failed
 
 
 def _positive(name, value):
@@ -804,15 +909,13 @@ def cmd_sweep(args):
     out_dir = Path(args.out) if args.out else Path("results") / sweep.source.stem
     check_out_folder(out_dir)
     check_out_dir(out_dir, definition(sweep, threads))
-    if args.scheduler:
-        pool = DaskPool(args.scheduler)
-    else:
-        default_workers = max(1, (os.cpu_count() or 1) // threads)
-        workers = args.workers if args.workers is not None else default_workers
-        pool = LocalPool(_positive("--workers", workers))
+    default_workers = max(1, (os.cpu_count() or 1) // threads)
+    workers = _positive("--workers", args.workers if args.workers is not None else default_workers)
+    pool = DaskPool(args.scheduler) if args.scheduler else LocalPool(workers)
     with contextlib.closing(pool), locked(out_dir), sigterm_as_interrupt():
         check_out_dir(out_dir, definition(sweep, threads))     # again, now that no other sweep can write it
-        results = run_sweep(sweep, points, refused, out_dir, pool, threads=threads, progress=not args.quiet)
+        results = run_sweep(sweep, points, refused, out_dir, pool, threads=threads, progress=not args.quiet,
+                            bed_workers=workers)
     failed = sum(result.status != "ok" for result in results.values())
     print(f"{len(points)} runs: {len(points) - failed} ok, {failed} failed; results in {out_dir / RESULTS}")
     if failed:
@@ -829,7 +932,8 @@ def add_parser(sub):
     sweep.add_argument("sweep", metavar="SWEEP.toml")
     sweep.add_argument("--out", help="output folder (default: results/<sweep stem>); rerun into it to resume")
     sweep.add_argument("--workers", type=int, default=None,
-                       help="runs at once on this machine (default: cores / threads per run)")
+                       help="runs (and beds being prepared) at once on this machine (default: cores / threads "
+                            "per run)")
     sweep.add_argument("--threads-per-run", type=int, default=1,
                        help="CPU threads of each run, fixed so results do not depend on scheduling (default 1)")
     sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
