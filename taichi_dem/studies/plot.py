@@ -5,8 +5,9 @@
     taichi-dem plot fig10 SWEEP_DIR --out fig10.png
         number ejected against impact speed (paper Fig. 10): mean and spread per speed over the
         sweep's other keys, over the experimental bands (mean +- SD of the speed per count)
-    taichi-dem plot sweep SWEEP_DIR --x bed.porosity [--y ejected_count] --out sweep.png
-        any results column against any grid key, one curve per value of --group
+    taichi-dem plot sweep SWEEP_DIR --x bed.porosity [--y ejected_count] [--group KEY ...] --out sweep.png
+        any results column against any grid key, mean +- SD over the other keys, one curve per
+        combination of the values of the --group keys (--group may be given several times)
     taichi-dem plot energy RUN_DIR [--out RUN_DIR/energy.png]
         the thermo series energy.csv: energy parts and the drift against time
 
@@ -139,19 +140,20 @@ def read_summary(run_dir):
     return summary
 
 
+def mean_sd(values):
+    """The mean and the (population) standard deviation of a non-empty list."""
+    mean = sum(values) / len(values)
+    return mean, (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+
+
 def speed_table(rows, speed_key="impact.speed"):
     """(speed, mean ejected, SD, min, max, n runs) per speed, from ok rows."""
     groups = defaultdict(list)
     for row in rows:
         if row.get("status") == "ok" and row.get("ejected_count") not in (None, ""):
             groups[_number(row, speed_key, "--speed-key")].append(int(_number(row, "ejected_count", "column")))
-    table = []
-    for speed in sorted(groups):
-        values = groups[speed]
-        mean = sum(values) / len(values)
-        sd = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
-        table.append((speed, mean, sd, min(values), max(values), len(values)))
-    return table
+    return [(speed, *mean_sd(groups[speed]), min(groups[speed]), max(groups[speed]), len(groups[speed]))
+            for speed in sorted(groups)]
 
 
 def plot_fig5(run_dirs, out, labels=None, dpi=DEFAULT_DPI):
@@ -214,13 +216,27 @@ def plot_fig10(sweep_dir, out, speed_key="impact.speed", dpi=DEFAULT_DPI):
     _save(fig, out, dpi)
 
 
-def plot_sweep(sweep_dir, out, x, y="ejected_count", group=None, dpi=DEFAULT_DPI):
+def _value_order(text):
+    """Sort key of a results cell: numbers by value, before any text."""
+    try:
+        return (0, float(text), "")
+    except ValueError:
+        return (1, 0.0, text)
+
+
+def plot_sweep(sweep_dir, out, x, y="ejected_count", group=(), dpi=DEFAULT_DPI):
+    """`y` against `x`, mean +- SD over the runs at each x; one curve per combination of the values of
+    the `group` keys."""
     plt = _figure()
+    group = (group,) if isinstance(group, str) else tuple(group or ())
     everything = read_results(sweep_dir)
     columns = list(everything[0]) if everything else []
-    for flag, key in (("--x", x), ("--y", y), ("--group", group)):
-        if key is not None and key not in columns:
+    for flag, key in (("--x", x), ("--y", y), *(("--group", key) for key in group)):
+        if key not in columns:
             raise SceneError(f"{flag} {key!r} is not a column of results.csv; choose from {', '.join(columns)}")
+    for key in group:
+        if group.count(key) > 1:
+            raise SceneError(f"--group {key!r} is given twice; give each key once")
     rows = [r for r in everything if r.get("status") == "ok"]
     if not any(r.get(y) not in (None, "") for r in rows):
         raise SceneError(f"--y {y!r} is empty in every finished run of results.csv; choose a column with values: "
@@ -230,14 +246,17 @@ def plot_sweep(sweep_dir, out, x, y="ejected_count", group=None, dpi=DEFAULT_DPI
         if r.get(y) in (None, ""):
             continue
         value = _number(r, y, "--y") if r[y] not in ("true", "false") else float(r[y] == "true")
-        curves[r.get(group) if group else ""][_number(r, x, "--x")].append(value)
+        curves[tuple(r[key] for key in group)][_number(r, x, "--x")].append(value)
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, points in sorted(curves.items()):
+    for combination in sorted(curves, key=lambda values: [_value_order(v) for v in values]):
+        points = curves[combination]
         xs = sorted(points)
-        ax.plot(xs, [sum(points[v]) / len(points[v]) for v in xs], "o-", label=f"{group} = {label}" if group else None)
+        means, sds = zip(*(mean_sd(points[v]) for v in xs))
+        label = ", ".join(f"{key} = {value}" for key, value in zip(group, combination))
+        ax.errorbar(xs, means, yerr=sds, fmt="o-", capsize=3, label=label or None)
     ax.set_xlabel(axis_label(x))
     unit = UNITS.get(y)
-    ax.set_ylabel(f"{y}, mean over runs" + (f" ({unit})" if unit else ""))
+    ax.set_ylabel(f"{y}, mean ± SD over runs" + (f" ({unit})" if unit else ""))
     if y in COUNT_COLUMNS:
         _integer_ticks(ax.yaxis)
     if x in COUNT_COLUMNS:
@@ -329,13 +348,14 @@ def add_parser(sub):
     k.add_argument("sweep_dir", metavar="SWEEP_DIR", help="folder of taichi-dem sweep (its results.csv)")
     k.add_argument("--out", required=True, help="figure file: .png, .pdf or .svg")
     k.add_argument("--speed-key", default="impact.speed", help="grid key of the speed, in m/s (default impact.speed)")
-    k = figure("sweep", "a results column (mean over runs) against a grid key, with units")
+    k = figure("sweep", "a results column (mean ± SD over runs) against a grid key, with units")
     k.add_argument("sweep_dir", metavar="SWEEP_DIR", help="folder of taichi-dem sweep (its results.csv)")
     k.add_argument("--out", required=True, help="figure file: .png, .pdf or .svg")
     k.add_argument("--x", required=True, metavar="KEY", help="grid key for the x axis, e.g. bed.porosity")
     k.add_argument("--y", default="ejected_count", metavar="COLUMN",
                    help="results column: ejected_count (default), stuck, rebound_speed (m/s), wall_time_s (s)")
-    k.add_argument("--group", metavar="KEY", help="grid key: one curve per value")
+    k.add_argument("--group", metavar="KEY", action="append", default=[],
+                   help="grid key: one curve per value; give it several times for one curve per combination")
     k = figure("energy", "a run's thermo series energy.csv: energy parts (J) and drift against time (µs)")
     k.add_argument("run_dir", metavar="RUN_DIR", help="folder of taichi-dem run")
     k.add_argument("--out", default=None, help="figure file: .png, .pdf or .svg (default RUN_DIR/energy.png)")

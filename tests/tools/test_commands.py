@@ -58,6 +58,58 @@ def test_plot_sweep_refuses_unknown_and_empty_columns(tmp_path):
     assert status == 2 and "--dpi 0" in err
 
 
+def _grouped_results():
+    """bed.porosity x bed.mean x impact.speed x bed.seed; ejected = 10 porosity + 1e5 mean + speed + seed."""
+    lines = ["bed.porosity,bed.mean,impact.speed,bed.seed,run_id,status,ejected_count,stuck,rebound_speed,"
+             "wall_time_s,error"]
+    expected = {}
+    for porosity in (0.4, 0.5):
+        for mean in (4e-05, 5.5e-05):
+            for speed in (0.2, 0.6):
+                for seed in (1, 2, 3):
+                    count = round(10 * porosity + 1e5 * mean + speed + seed * (1 + speed))
+                    lines.append(f"{porosity},{mean},{speed},{seed},{len(lines):04d}-x,ok,{count},false,0.1,1.0,")
+                    expected.setdefault((mean, speed), {}).setdefault(porosity, []).append(count)
+    return "\n".join(lines) + "\n", expected
+
+
+def test_plot_sweep_one_curve_per_combination_of_groups(tmp_path, monkeypatch):
+    import statistics
+
+    from matplotlib.axes import Axes
+
+    text, expected = _grouped_results()
+    (tmp_path / "results.csv").write_text(text)
+    drawn, ylabels = [], []
+    errorbar, set_ylabel = Axes.errorbar, Axes.set_ylabel
+    monkeypatch.setattr(Axes, "errorbar", lambda ax, x, y, **kw: drawn.append((list(x), list(y), kw))
+                        or errorbar(ax, x, y, **kw))
+    monkeypatch.setattr(Axes, "set_ylabel", lambda ax, label, **kw: ylabels.append(label)
+                        or set_ylabel(ax, label, **kw))
+    status, _, err = _cli(["plot", "sweep", tmp_path, "--x", "bed.porosity", "--group", "bed.mean", "--group",
+                           "impact.speed", "--out", tmp_path / "groups.png"])
+    assert status == 0, err
+    assert (tmp_path / "groups.png").stat().st_size > 1000
+    assert [kw["label"] for _, _, kw in drawn] == [
+        "bed.mean = 4e-05, impact.speed = 0.2", "bed.mean = 4e-05, impact.speed = 0.6",
+        "bed.mean = 5.5e-05, impact.speed = 0.2", "bed.mean = 5.5e-05, impact.speed = 0.6"]
+    for (xs, means, kw), (mean, speed) in zip(drawn, sorted(expected)):
+        counts = expected[(mean, speed)]
+        assert xs == [0.4, 0.5]
+        assert means == pytest.approx([statistics.fmean(counts[p]) for p in xs])
+        assert list(kw["yerr"]) == pytest.approx([statistics.pstdev(counts[p]) for p in xs])
+    assert "mean ± SD" in ylabels[-1]
+    # one --group as before: one curve per value, over the other keys
+    drawn.clear()
+    status, _, err = _cli(["plot", "sweep", tmp_path, "--x", "bed.porosity", "--group", "impact.speed", "--out",
+                           tmp_path / "one.png"])
+    assert status == 0, err
+    assert [kw["label"] for _, _, kw in drawn] == ["impact.speed = 0.2", "impact.speed = 0.6"]
+    status, _, err = _cli(["plot", "sweep", tmp_path, "--x", "bed.porosity", "--group", "bed.std", "--out",
+                           tmp_path / "bad.png"])
+    assert status == 2 and "--group 'bed.std' is not a column" in err
+
+
 def test_axis_labels_carry_units():
     from taichi_dem.studies.plot import axis_label
 
