@@ -57,3 +57,18 @@ def test_fig10_plot_from_results_table(tmp_path):
     assert table[0][:2] == (0.2, 0.5) and table[1][:2] == (1.2, 2.0)
     assert cli.main(["plot", "fig10", str(sweep), "--out", str(tmp_path / "fig10.png")]) == 0
     assert (tmp_path / "fig10.png").exists()
+
+
+def test_fig10_prints_its_table(tmp_path, capsys):
+    """Per speed: runs, mean (SD) and range of the ejected count, incident stayed, undecided."""
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "results.csv").write_text(
+        "impact.speed,run_id,status,decided,ejected_count,stuck,rebound_speed,wall_time_s,error\n"
+        "0.2,0000-a,ok,false,0,true,,1.0,\n0.2,0001-b,ok,true,0,true,,1.0,\n0.2,0002-c,ok,true,3,false,0.1,1.0,\n"
+        "1.2,0003-d,ok,true,2,false,0.2,1.0,\n1.2,0004-e,failed,,,,,,boom\n")
+    assert cli.main(["plot", "fig10", str(sweep), "--out", str(tmp_path / "fig10.png")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    sd = (((0 - 1) ** 2 * 2 + (3 - 1) ** 2) / 3) ** 0.5
+    assert f"| 0.2 | 3 | 1.00 ({sd:.2f}) | 0-3 | 2/3 | 1/3 |" in lines
+    assert "| 1.2 | 1 | 2.00 (0.00) | 2-2 | 0/1 | 0/1 |" in lines

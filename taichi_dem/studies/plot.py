@@ -4,7 +4,8 @@
         vertical displacement of the incident against time (paper Fig. 5), one curve per run
     taichi-dem plot fig10 SWEEP_DIR --out fig10.png
         number ejected against impact speed (paper Fig. 10): mean and spread per speed over the
-        sweep's other keys, over the experimental bands (mean +- SD of the speed per count)
+        sweep's other keys, over the experimental bands (mean +- SD of the speed per count); prints
+        its numbers as a Markdown table (runs, mean (SD), range, incident stayed, undecided)
     taichi-dem plot sweep SWEEP_DIR --x bed.porosity [--y ejected_count] [--group KEY ...] --out sweep.png
         any results column against any grid key, mean +- SD over the other keys, one curve per
         combination of the values of the --group keys (--group may be given several times)
@@ -197,9 +198,28 @@ def plot_fig5(run_dirs, out, labels=None, dpi=DEFAULT_DPI):
     _save(fig, out, dpi)
 
 
+def fig10_table(rows, speed_key="impact.speed"):
+    """The numbers behind plot fig10, as Markdown: per speed the finished runs, ejected mean (SD) and
+    range, how often the incident stayed, and how many runs were still undecided at end_time."""
+    stuck, undecided = defaultdict(int), defaultdict(int)
+    for row in rows:
+        if row.get("status") == "ok" and row.get("ejected_count") not in (None, ""):
+            speed = _number(row, speed_key, "--speed-key")
+            stuck[speed] += row.get("stuck") == "true"
+            undecided[speed] += row.get("decided") == "false"
+    lines = ["| speed (m/s) | runs | ejected, mean (SD) | min-max | incident stayed | undecided at end_time |",
+             "|---|---|---|---|---|---|"]
+    for speed, mean, sd, low, high, n in speed_table(rows, speed_key):
+        lines.append(f"| {speed:g} | {n} | {mean:.2f} ({sd:.2f}) | {low}-{high} | {stuck[speed]}/{n} | "
+                     f"{undecided[speed]}/{n} |")
+    return "\n".join(lines)
+
+
 def plot_fig10(sweep_dir, out, speed_key="impact.speed", dpi=DEFAULT_DPI):
+    """The figure; returns its table (fig10_table)."""
     plt = _figure()
-    table = speed_table(read_results(sweep_dir), speed_key)
+    rows = read_results(sweep_dir)
+    table = speed_table(rows, speed_key)
     fig, ax = plt.subplots(figsize=(6, 4))
     for count, mean, sd in EXPERIMENT_BANDS:
         ax.errorbar([mean], [count], xerr=[sd], fmt="s", color="gray", capsize=4,
@@ -207,13 +227,14 @@ def plot_fig10(sweep_dir, out, speed_key="impact.speed", dpi=DEFAULT_DPI):
     if table:
         speeds = [r[0] for r in table]
         ax.errorbar(speeds, [r[1] for r in table], yerr=[r[2] for r in table], fmt="o-", capsize=3,
-                    label="simulation (mean +- SD over impact positions)")
+                    label="simulation (mean ± SD over runs: bed seeds x landing points)")
     ax.set_xlabel("impact speed (m/s)")
     ax.set_ylabel("particles ejected (incident included)")
     _integer_ticks(ax.yaxis)
     ax.legend()
     ax.grid(alpha=0.3)
     _save(fig, out, dpi)
+    return fig10_table(rows, speed_key)
 
 
 def _value_order(text):
@@ -318,7 +339,7 @@ def cmd_plot(args):
     if args.figure == "fig5":
         plot_fig5(args.run_dirs, out, args.label, dpi)
     elif args.figure == "fig10":
-        plot_fig10(args.sweep_dir, out, args.speed_key, dpi)
+        print(plot_fig10(args.sweep_dir, out, args.speed_key, dpi))
     elif args.figure == "sweep":
         plot_sweep(args.sweep_dir, out, args.x, args.y, args.group, dpi)
     else:
