@@ -8,7 +8,8 @@
         its numbers as a Markdown table (runs, mean (SD), range, incident stayed, undecided)
     taichi-dem plot sweep SWEEP_DIR --x bed.porosity [--y ejected_count] [--group KEY ...] --out sweep.png
         any results column against any grid key, mean +- SD over the other keys, one curve per
-        combination of the values of the --group keys (--group may be given several times)
+        combination of the values of the --group keys (--group may be given several times); prints
+        the plotted numbers as a Markdown table
     taichi-dem plot energy RUN_DIR [--out RUN_DIR/energy.png]
         the thermo series energy.csv: energy parts and the drift against time
 
@@ -247,7 +248,7 @@ def _value_order(text):
 
 def plot_sweep(sweep_dir, out, x, y="ejected_count", group=(), dpi=DEFAULT_DPI):
     """`y` against `x`, mean +- SD over the runs at each x; one curve per combination of the values of
-    the `group` keys."""
+    the `group` keys. Returns the plotted numbers as a Markdown table (one row per curve and x)."""
     plt = _figure()
     group = (group,) if isinstance(group, str) else tuple(group or ())
     everything = read_results(sweep_dir)
@@ -269,12 +270,17 @@ def plot_sweep(sweep_dir, out, x, y="ejected_count", group=(), dpi=DEFAULT_DPI):
         value = _number(r, y, "--y") if r[y] not in ("true", "false") else float(r[y] == "true")
         curves[tuple(r[key] for key in group)][_number(r, x, "--x")].append(value)
     fig, ax = plt.subplots(figsize=(6, 4))
+    table = [f"| {' | '.join(group)}{' | ' if group else ''}{x} | runs | {y}, mean (SD) |",
+             "|" + "---|" * (len(group) + 3)]
     for combination in sorted(curves, key=lambda values: [_value_order(v) for v in values]):
         points = curves[combination]
         xs = sorted(points)
         means, sds = zip(*(mean_sd(points[v]) for v in xs))
         label = ", ".join(f"{key} = {value}" for key, value in zip(group, combination))
         ax.errorbar(xs, means, yerr=sds, fmt="o-", capsize=3, label=label or None)
+        for v, mean, sd in zip(xs, means, sds):
+            table.append(f"| {' | '.join(combination)}{' | ' if group else ''}{v:g} | {len(points[v])} | "
+                         f"{mean:.3g} ({sd:.3g}) |")
     ax.set_xlabel(axis_label(x))
     unit = UNITS.get(y)
     ax.set_ylabel(f"{y}, mean ± SD over runs" + (f" ({unit})" if unit else ""))
@@ -286,6 +292,7 @@ def plot_sweep(sweep_dir, out, x, y="ejected_count", group=(), dpi=DEFAULT_DPI):
         ax.legend()
     ax.grid(alpha=0.3)
     _save(fig, out, dpi)
+    return "\n".join(table)
 
 
 ENERGY_CURVES = ("kinetic", "rotational", "elastic", "adhesion", "dissipated")
@@ -341,7 +348,7 @@ def cmd_plot(args):
     elif args.figure == "fig10":
         print(plot_fig10(args.sweep_dir, out, args.speed_key, dpi))
     elif args.figure == "sweep":
-        plot_sweep(args.sweep_dir, out, args.x, args.y, args.group, dpi)
+        print(plot_sweep(args.sweep_dir, out, args.x, args.y, args.group, dpi))
     else:
         plot_energy(args.run_dir, out, dpi)
     print(f"wrote {out}")

@@ -86,10 +86,16 @@ def test_plot_sweep_one_curve_per_combination_of_groups(tmp_path, monkeypatch):
                         or errorbar(ax, x, y, **kw))
     monkeypatch.setattr(Axes, "set_ylabel", lambda ax, label, **kw: ylabels.append(label)
                         or set_ylabel(ax, label, **kw))
-    status, _, err = _cli(["plot", "sweep", tmp_path, "--x", "bed.porosity", "--group", "bed.mean", "--group",
-                           "impact.speed", "--out", tmp_path / "groups.png"])
+    status, out, err = _cli(["plot", "sweep", tmp_path, "--x", "bed.porosity", "--group", "bed.mean", "--group",
+                             "impact.speed", "--out", tmp_path / "groups.png"])
     assert status == 0, err
     assert (tmp_path / "groups.png").stat().st_size > 1000
+    # the printed table: a row per curve and x, with the same means and SDs
+    rows = [line for line in out.splitlines() if line.startswith("| 4e-05") or line.startswith("| 5.5e-05")]
+    assert len(rows) == 8
+    counts = expected[(4e-05, 0.2)][0.4]
+    assert rows[0] == (f"| 4e-05 | 0.2 | 0.4 | 3 | {statistics.fmean(counts):.3g} "
+                       f"({statistics.pstdev(counts):.3g}) |")
     assert [kw["label"] for _, _, kw in drawn] == [
         "bed.mean = 4e-05, impact.speed = 0.2", "bed.mean = 4e-05, impact.speed = 0.6",
         "bed.mean = 5.5e-05, impact.speed = 0.2", "bed.mean = 5.5e-05, impact.speed = 0.6"]
