@@ -232,7 +232,7 @@ def plot_fig10(sweep_dir, out, speed_key="impact.speed", dpi=DEFAULT_DPI):
     ax.set_xlabel("impact speed (m/s)")
     ax.set_ylabel("particles ejected (incident included)")
     _integer_ticks(ax.yaxis)
-    ax.legend()
+    ax.legend(loc="upper left", fontsize="small")
     ax.grid(alpha=0.3)
     _save(fig, out, dpi)
     return fig10_table(rows, speed_key)
