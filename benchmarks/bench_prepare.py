@@ -1,5 +1,7 @@
-"""Bed preparation benchmark: Z and surface Z after generation and after the loaded preparation,
-bulk porosity, and the time each took, for beds at several target porosities.
+"""Bed preparation benchmark: coordination, bulk porosity and time of beds at several porosities.
+
+Z and surface Z after generation and after the loaded preparation, bulk porosity, and the time each
+took, for beds at several target porosities.
 
     python benchmarks/bench_prepare.py [--porosity 0.40 0.44 0.48 0.52] [--n 1000] [--threads 1]
         [--set bed.key=value ...] [--press OFFSET] [--json OUT.json]

@@ -304,7 +304,11 @@ def _simulation(raw) -> SimulationSpec:
                   "allow_long", "skin", "neighbour_capacity", "execution", "stop_when_decided"))
     dt = t.data.get("dt", "auto")
     if dt != "auto":
-        dt = t.number("dt", positive=True)
+        try:
+            dt = t.number("dt", positive=True)
+        except SceneError as exc:
+            raise SceneError(f"{exc}: give a time step in s, or \"auto\" (a safe fraction of the stability bound)") \
+                from None
     effects = t.data.get("effects", ["hertz"])
     if not isinstance(effects, list) or not all(isinstance(e, str) for e in effects):
         raise SceneError(f"simulation.effects = {_fmt(effects)} must be a list of effect names; "
