@@ -33,6 +33,7 @@ def test_lattice_energy_conserved_velocity_verlet(taichi_runtime):
     assert abs(s["energy"]["final"] - s["energy"]["initial"]) < 1e-3 * s["energy"]["initial"]
 
 
+@pytest.mark.slow      # 14 s
 def test_explicit_euler_drift_shrinks_with_dt(taichi_runtime):
     """Forward Euler gains energy (restitution error ~ +5.6/N, docs/physics.md 1.1): halving dt halves it."""
     drifts = []

@@ -20,7 +20,7 @@ def _run(execution, effects=PAPER, end_time=1e-6):
     return sim, sim.run()
 
 
-@pytest.mark.parametrize("effects", [PAPER, ROTATING], ids=["paper", "rotating"])
+@pytest.mark.parametrize("effects", [PAPER, pytest.param(ROTATING, marks=pytest.mark.slow)], ids=["paper", "rotating"])
 def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime):
     serial, s_serial = _run("serial", effects)
     parallel, s_parallel = _run("parallel", effects)

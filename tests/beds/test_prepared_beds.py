@@ -142,6 +142,7 @@ def prepared_spring(tmp_path_factory, taichi_runtime):
         return folder, {k: data[k] for k in data.files}
 
 
+@pytest.mark.slow      # the spring bed's preparation takes ~17 s
 def test_spring_bed_file_holds_the_stretch_and_the_spin(prepared_spring):
     _, a = prepared_spring
     n, pairs = len(a["radii"]), a["history_pairs"]
@@ -154,6 +155,7 @@ def test_spring_bed_file_holds_the_stretch_and_the_spin(prepared_spring):
         assert np.array_equal(stretch[index[(int(j), int(i))]], -stretch[m])
 
 
+@pytest.mark.slow      # the spring bed's preparation takes ~17 s
 def test_spring_bed_loads_its_stretch_and_spin(prepared_spring):
     import taichi_dem
 
@@ -176,6 +178,7 @@ def test_spring_bed_loads_its_stretch_and_spin(prepared_spring):
     assert checked == len(a["history_pairs"])
 
 
+@pytest.mark.slow      # the spring bed's preparation takes ~17 s
 def test_spring_bed_released_with_no_impact_stays_quiet(prepared_spring):
     folder, _ = prepared_spring
     assert _cli("run", folder / "file.toml", "--out", folder / "release", "--quiet") == 0

@@ -49,6 +49,7 @@ scene = "scene.toml"
 """
 
 
+@pytest.mark.slow      # 25 s; the failed-bed test below also counts one preparation per bed
 def test_sweep_prepares_one_bed_once_and_reuses_it(tmp_path):
     (tmp_path / "scene.toml").write_text(SCENE)
     (tmp_path / "sweep.toml").write_text(SWEEP)

@@ -185,6 +185,7 @@ def _cli(*args):
                           capture_output=True, text=True)
 
 
+@pytest.mark.slow      # two subprocess runs, 16 s
 def test_f32_and_f64_give_the_same_outcome(tmp_path):
     """The paper case (6x6x6 here for speed, on top of a sphere) in both precisions."""
     path, _ = _lattice_scene(tmp_path, n=6, speed=0.6, end_time=4e-6)
