@@ -33,6 +33,15 @@ def sphere(position, velocity=(0.0, 0.0, 0.0), diameter=55e-6, material="bronze"
     return p
 
 
+# The same floor as TOML, for scene files written by the command-line tests.
+BRONZE_FLOOR_TOML = """
+[[walls]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "bronze"
+"""
+
+
 def floor(material="bronze", z=0.0):
     return {"point": [0.0, 0.0, z], "normal": [0.0, 0.0, 1.0], "material": material}
 

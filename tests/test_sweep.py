@@ -22,6 +22,7 @@ from taichi_dem import cli
 from taichi_dem.studies import sweep
 from taichi_dem.errors import SceneError
 from taichi_dem.io.output import atomic_write_text
+from builders import BRONZE_FLOOR_TOML
 
 SCENE = """
 [simulation]
@@ -36,11 +37,7 @@ velocity = [0.0, 0.0, -0.5]
 diameter = 5.5e-5
 material = "bronze"
 
-[[walls]]
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "bronze"
-"""
+""" + BRONZE_FLOOR_TOML
 
 # Two runs that finish and two that fail (dt above the stability bound) once they start.
 FOUR_RUNS = """

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from builders import lattice_impact, write_scene
+from builders import BRONZE_FLOOR_TOML
 
 REPO = Path(__file__).resolve().parents[2]
 # two bronze spheres and a floor, ~50 steps, a checkpoint every 10
@@ -39,11 +40,7 @@ position = [2e-4, 0.0, 1e-4]
 diameter = 5.5e-5
 material = "bronze"
 
-[[walls]]
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "bronze"
-"""
+""" + BRONZE_FLOOR_TOML
 
 
 def two_spheres(folder):

@@ -8,6 +8,7 @@ import pytest
 
 from taichi_dem.errors import SceneError
 from taichi_dem.studies import sweep
+from builders import BRONZE_FLOOR_TOML
 
 SCENE = """
 [simulation]
@@ -21,11 +22,7 @@ velocity = [0.0, 0.0, -0.5]
 diameter = 5.5e-5
 material = "bronze"
 
-[[walls]]
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = "bronze"
-"""
+""" + BRONZE_FLOOR_TOML
 
 
 class RecordingPool:
