@@ -15,8 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from builders import lattice_impact, write_scene
-from builders import BRONZE_FLOOR_TOML
+from builders import BRONZE_FLOOR_TOML, lattice_impact, write_scene
 
 REPO = Path(__file__).resolve().parents[2]
 # two bronze spheres and a floor, ~50 steps, a checkpoint every 10
