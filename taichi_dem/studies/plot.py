@@ -199,9 +199,10 @@ def plot_fig5(run_dirs, out, labels=None, dpi=DEFAULT_DPI):
     _save(fig, out, dpi)
 
 
-def fig10_table(rows, speed_key="impact.speed"):
+def fig10_table(rows, speed_key="impact.speed", table=None):
     """The numbers behind plot fig10, as Markdown: per speed the finished runs, ejected mean (SD) and
-    range, how often the incident stayed, and how many runs were still undecided at end_time."""
+    range, how often the incident stayed, and how many runs were still undecided at end_time.
+    `table`: speed_table(rows, speed_key), when the caller has it already."""
     stuck, undecided = defaultdict(int), defaultdict(int)
     for row in rows:
         if row.get("status") == "ok" and row.get("ejected_count") not in (None, ""):
@@ -210,7 +211,7 @@ def fig10_table(rows, speed_key="impact.speed"):
             undecided[speed] += row.get("decided") == "false"
     lines = ["| speed (m/s) | runs | ejected, mean (SD) | min-max | incident stayed | undecided at end_time |",
              "|---|---|---|---|---|---|"]
-    for speed, mean, sd, low, high, n in speed_table(rows, speed_key):
+    for speed, mean, sd, low, high, n in table if table is not None else speed_table(rows, speed_key):
         lines.append(f"| {speed:g} | {n} | {mean:.2f} ({sd:.2f}) | {low}-{high} | {stuck[speed]}/{n} | "
                      f"{undecided[speed]}/{n} |")
     return "\n".join(lines)
@@ -235,7 +236,7 @@ def plot_fig10(sweep_dir, out, speed_key="impact.speed", dpi=DEFAULT_DPI):
     ax.legend(loc="upper left", fontsize="small")
     ax.grid(alpha=0.3)
     _save(fig, out, dpi)
-    return fig10_table(rows, speed_key)
+    return fig10_table(rows, speed_key, table)
 
 
 def _value_order(text):
