@@ -8,7 +8,8 @@ from builders import lattice_impact
 from taichi_dem import scene_from_dict
 
 PAPER = ("hertz", "gravity", "plasticity", "adhesion", "friction")
-ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "rotation", "rolling_resistance")
+ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "rotation", "rolling_resistance",
+            "twisting_resistance")
 
 
 def _run(execution, effects=PAPER, end_time=1e-6):

@@ -9,7 +9,7 @@ from taichi_dem.scene.materials import MATERIAL_KEYS
 SLOT_METHODS = {"body": ("force", "energy"), "rotation": ("inverse_inertia", "pair_arm", "wall_arm"),
                 "normal": ("force", "stored_energy", "dissipated_energy", "contact_radius"),
                 "adhesion": ("pulloff_force", "energy"), "tangential": ("force", "stored_energy"),
-                "rolling": ("torque",)}
+                "rolling": ("torque",), "twisting": ("torque",)}
 
 
 @pytest.mark.parametrize("name", sorted(EFFECTS))

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from builders import BRONZE, floor, scene, sphere
+from builders import BRONZE, e_star, floor, scene, sphere, sphere_mass
 
 D = 55e-6
 R = D / 2
@@ -77,6 +77,41 @@ def test_rolling_resistance_decelerates_at_five_sevenths_mu_r_g(taichi_runtime):
     assert -slope == pytest.approx(deceleration, rel=2e-2)
     w = summary["tracked"]["ball"]["final_angular_velocity"][1]
     assert w * R == pytest.approx(summary["tracked"]["ball"]["final_velocity"][0], rel=1e-2)   # still rolling
+
+
+def test_twisting_resistance_spins_down_at_its_sliding_torque(taichi_runtime):
+    """Spun about the vertical on a floor, resting at Hertz's overlap under m g, a sphere slows at
+    (3 pi / 16) mu a m g / I, a = sqrt(R delta): full slip over the Hertz contact disc."""
+    from taichi_dem import Simulation
+
+    mu, w0 = 0.2, 2000.0
+    mass = sphere_mass(D, BRONZE)
+    overlap = (3.0 * mass * G / (4.0 * e_star(BRONZE) * math.sqrt(R))) ** (2.0 / 3.0)
+    torque = 3.0 * math.pi / 16.0 * mu * math.sqrt(R * overlap) * mass * G
+    deceleration = torque / (0.4 * mass * R * R)
+    end = 0.5 * w0 / deceleration
+    ball = dict(sphere((0.0, 0.0, R - overlap), (0.0, 0.0, 0.0), D, name="ball"), angular_velocity=[0.0, 0.0, w0])
+    effects = ("hertz", "gravity", "tangential_spring", "rotation", "twisting_resistance")
+    sim = Simulation(scene([ball], walls=[floor()], effects=effects, materials={"bronze": dict(BRONZE, friction=mu)},
+                           end_time=end, gravity=(0.0, 0.0, -G), track_every=20))
+    summary = sim.run()
+    w = summary["tracked"]["ball"]["final_angular_velocity"]
+    assert w[2] == pytest.approx(w0 - deceleration * end, rel=1e-3)
+    assert abs(w[0]) + abs(w[1]) < 1e-9 * w0                   # a twist, no rolling
+    assert summary["tracked"]["ball"]["final_velocity"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+
+
+def test_twisting_resistance_holds_a_spin_it_can_stop(taichi_runtime):
+    """Below its limit the couple stops the spin in one step and keeps it stopped."""
+    from taichi_dem import Simulation
+
+    mass = sphere_mass(D, BRONZE)
+    overlap = (3.0 * mass * G / (4.0 * e_star(BRONZE) * math.sqrt(R))) ** (2.0 / 3.0)
+    ball = dict(sphere((0.0, 0.0, R - overlap), (0.0, 0.0, 0.0), D, name="ball"), angular_velocity=[0.0, 0.0, 1e-3])
+    effects = ("hertz", "gravity", "tangential_spring", "rotation", "twisting_resistance")
+    sim = Simulation(scene([ball], walls=[floor()], effects=effects, end_time=2e-7, gravity=(0.0, 0.0, -G)))
+    summary = sim.run()
+    assert summary["tracked"]["ball"]["final_angular_velocity"][2] == 0.0
 
 
 @pytest.mark.parametrize("tangential", TANGENTIAL)

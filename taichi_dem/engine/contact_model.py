@@ -2,8 +2,9 @@
 
 Slots (MercuryDPM `Interaction::computeForce`, LAMMPS `GranularModel::calculate_forces`):
 normal law (Hertz, or Thornton plasticity, which replaces it) -> adhesion (adds to the normal
-force, hands its magnitude to the tangential and rolling laws) -> tangential law (the paper's
-Coulomb friction, or a tangential spring) -> rolling resistance. The body slot (gravity) acts on
+force, hands its magnitude to the tangential, rolling and twisting laws) -> tangential law (the
+paper's Coulomb friction, or a tangential spring) -> rolling resistance -> twisting resistance
+(the last two: couples, torques with no force). The body slot (gravity) acts on
 particles, not contacts; the rotation slot changes the geometry (contact-point velocities). A slot that is off is not compiled
 (`ti.static`), and the laws are looked up in the registry, never by name here.
 
@@ -27,11 +28,13 @@ class ContactModel:
         self.has_tangential = "tangential" in laws
         self.has_rotation = "rotation" in laws
         self.has_rolling = "rolling" in laws
+        self.has_twisting = "twisting" in laws
         self.has_history = bool(history_fields(effects))
         self.normal = laws["normal"].law_class() if self.has_contacts else None
         self.adhesion = laws["adhesion"].law_class() if self.has_adhesion else None
         self.tangential = laws["tangential"].law_class() if self.has_tangential else None
         self.rolling = laws["rolling"].law_class() if self.has_rolling else None
+        self.twisting = laws["twisting"].law_class() if self.has_twisting else None
         self.pairs = pairs
         self.contact_tolerance = contact_tolerance   # touching while overlap > -tol R*
 
@@ -41,11 +44,11 @@ class ContactModel:
 
     @ti.func
     def force(self, geom, mat_a, mat_b, shares, h, dt):
-        """(force on the first body, its tangential part, rolling torque on it, updated history) of a
-        touching contact.
+        """(force on the first body, its tangential part, the couple on it (rolling and twisting
+        torque), updated history) of a touching contact.
 
-        `shares` (>= 1) divides the tangential and rolling stopping impulses among the contacts that
-        stop the same motion (see `physics.effects.friction`)."""
+        `shares` (>= 1) divides the tangential, rolling and twisting stopping impulses among the
+        contacts that stop the same motion (see `physics.effects.friction`)."""
         c = self.pairs.get(mat_a, mat_b)
         compression = ti.max(geom.overlap, 0.0)
         repulsive, h = self.normal.force(compression, geom.reduced_radius, c, h)
@@ -53,16 +56,20 @@ class ContactModel:
         if ti.static(self.has_adhesion):
             pulloff = self.adhesion.pulloff_force(geom.reduced_radius, c)
         force = -(repulsive - pulloff) * geom.normal
+        contact_radius = 0.0
+        if ti.static(self.has_tangential or self.has_twisting):
+            contact_radius = self.normal.contact_radius(compression, geom.reduced_radius, c, h)
         tangential = ti.math.vec3(0.0, 0.0, 0.0)
         if ti.static(self.has_tangential):
-            tangential, h = self.tangential.force(geom, c, repulsive + pulloff,
-                                                  self.normal.contact_radius(compression, geom.reduced_radius, c, h),
+            tangential, h = self.tangential.force(geom, c, repulsive + pulloff, contact_radius,
                                                   geom.inverse_mass_tangential * shares, dt, h)
             force += tangential
-        rolling = ti.math.vec3(0.0, 0.0, 0.0)
+        couple = ti.math.vec3(0.0, 0.0, 0.0)
         if ti.static(self.has_rolling):
-            rolling = self.rolling.torque(geom, c, repulsive + pulloff, shares, dt)
-        return force, tangential, rolling, h
+            couple += self.rolling.torque(geom, c, repulsive + pulloff, shares, dt)
+        if ti.static(self.has_twisting):
+            couple += self.twisting.torque(geom, c, repulsive + pulloff, contact_radius, shares, dt)
+        return force, tangential, couple, h
 
     @ti.func
     def energy(self, geom, mat_a, mat_b, h):

@@ -334,8 +334,8 @@ class Engine:
     def energy(self):
         """Energy parts (J), each summed on the host in particle order (reproducible).
 
-        `dissipated_friction` is the work the tangential and rolling forces took from the particles
-        less what a tangential spring still stores (that is in `elastic`)."""
+        `dissipated_friction` is the work the tangential forces and the rolling and twisting couples
+        took from the particles, less what a tangential spring still stores (that is in `elastic`)."""
         self._compute_energy()
         parts = self.state.energy.to_numpy().astype(np.float64)
         sums = {name: float(np.sum(parts[:, k])) for k, name in enumerate(ENERGY_PARTS)}

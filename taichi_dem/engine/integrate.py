@@ -60,8 +60,8 @@ class Integrator:
 
     @ti.func
     def _spin(self, i, h, damping, dt):
-        """Kick the angular velocity by torque / I over h; every torque is tangential or rolling, so
-        its work is booked as friction work."""
+        """Kick the angular velocity by torque / I over h; every torque is tangential, rolling or
+        twisting, so its work is booked as friction work."""
         if ti.static(self.has_rotation):
             w_old = self.state.angular_velocity[i]
             w = w_old + h * self.state.inverse_inertia[i] * self.state.torque[i]

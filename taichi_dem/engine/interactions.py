@@ -51,7 +51,7 @@ class Interactions:
                 members["tangential"] = ti.math.vec3
             if model.has_rotation:
                 members["spin"] = ti.math.vec3         # n x F_t: times each body's arm, its torque (N)
-                members["rolling"] = ti.math.vec3      # rolling torque on the owner (N m)
+                members["couple"] = ti.math.vec3       # rolling + twisting torque on the owner (N m)
             if self.has_history:
                 members["ended"] = real
             self.record = ti.types.struct(**members).field(shape=(self.n, neighbours.capacity))
@@ -97,19 +97,19 @@ class Interactions:
 
     @ti.func
     def _evaluate(self, geom, mat_a, mat_b, shares, h, dt):
-        """(touching, force on the first body, tangential part, rolling torque, history, work of an
-        ended contact)."""
+        """(touching, force on the first body, tangential part, couple (rolling and twisting torque),
+        history, work of an ended contact)."""
         force = ti.math.vec3(0.0, 0.0, 0.0)
         tangential = ti.math.vec3(0.0, 0.0, 0.0)
-        rolling = ti.math.vec3(0.0, 0.0, 0.0)
+        couple = ti.math.vec3(0.0, 0.0, 0.0)
         ended = 0.0
         touching = self.model.touching(geom)
         if touching:
-            force, tangential, rolling, h = self.model.force(geom, mat_a, mat_b, shares, h, dt)
+            force, tangential, couple, h = self.model.force(geom, mat_a, mat_b, shares, h, dt)
         elif ti.static(self.has_history):
             ended = self.model.ended(geom, mat_a, mat_b, h)
             h = self.history.empty()
-        return touching, force, tangential, rolling, h, ended
+        return touching, force, tangential, couple, h, ended
 
     # ------------------------------------------------------------------ forces
     @ti.func
@@ -121,7 +121,7 @@ class Interactions:
                 j = self.neighbours.partner[i, k]
                 geom = self.geometry.pair(i, j, x_i, v_i, r_i, inverse_mass_i)
                 shares = ti.max(contacts_i, self.state.n_contacts[j], 1)
-                touching, f, f_t, m_r, h, ended = self._evaluate(geom, mat_i, self.state.material[j], shares,
+                touching, f, f_t, couple, h, ended = self._evaluate(geom, mat_i, self.state.material[j], shares,
                                                                  self._history(i, k), dt)
                 if ti.static(self.has_history):
                     self.history.value[i, k] = h
@@ -137,7 +137,7 @@ class Interactions:
                     self.record.tangential[i, k] = f_t
                 if ti.static(self.has_rotation):
                     self.record.spin[i, k] = geom.normal.cross(f_t)
-                    self.record.rolling[i, k] = m_r
+                    self.record.couple[i, k] = couple
                 if ti.static(self.has_history):
                     self.record.ended[i, k] = ended
 
@@ -187,15 +187,15 @@ class Interactions:
                             overlap = rec.overlap
                             ratio = rec.ratio
                             if ti.static(self.has_rotation):
-                                tau = SolidSphere.pair_arm(r_i, overlap) * rec.spin + sign * rec.rolling
+                                tau = SolidSphere.pair_arm(r_i, overlap) * rec.spin + sign * rec.couple
                     if evaluate_here:
                         geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, x_i, v_i, r_i,
                                                                          inverse_mass_i, contacts_i)
-                        touching, f, f_t, m_r, h, e = self._evaluate(geom, mat_i, mat_b, shares,
+                        touching, f, f_t, couple, h, e = self._evaluate(geom, mat_i, mat_b, shares,
                                                                      self._history(i, col), dt)
                         e *= share
                         if ti.static(self.has_rotation):
-                            tau = geom.arm * geom.normal.cross(f_t) + m_r
+                            tau = geom.arm * geom.normal.cross(f_t) + couple
                         if ti.static(self.has_history):
                             self.history.value[i, col] = h
                         overlap = geom.overlap

@@ -4,7 +4,7 @@ A scene's `simulation.effects` is the complete list of what is simulated. Each r
 the slot the effect fills, in the order the contact model applies them (MercuryDPM
 `Interaction::computeForce`, LAMMPS `GranularModel::calculate_forces`):
 
-    body -> rotation -> normal -> adhesion -> tangential -> rolling
+    body -> rotation -> normal -> adhesion -> tangential -> rolling -> twisting
 
 and everything the rest of the code needs to know about it: the law (a module and class,
 imported only when a kernel is built, so this table needs no Taichi), the material properties
@@ -16,7 +16,7 @@ Adding a contact law = its module with its law class, one row here, and its test
 
 from dataclasses import dataclass
 
-SLOTS = ("body", "rotation", "normal", "adhesion", "tangential", "rolling")
+SLOTS = ("body", "rotation", "normal", "adhesion", "tangential", "rolling", "twisting")
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ EFFECTS = {
         summary="Coulomb sliding mu (F_cn + F_adh) (paper eq. 13)"),
     "rotation": Effect(
         "rotation", "rotation", "rotation:SolidSphere", ("density",), energy=("rotational",),
-        summary="angular velocity, I = 2/5 m r^2, torques of tangential and rolling forces; contact-point velocity"),
+        summary="angular velocity, I = 2/5 m r^2, torques of the tangential forces and the rolling and twisting couples; contact-point velocity"),
     "tangential_spring": Effect(
         "tangential_spring", "tangential", "tangential_spring:MindlinSpring", ("friction",),
         coefficients=(Coefficient("shear_modulus", "effective_shear_modulus", ("youngs_modulus", "poisson_ratio"),
@@ -104,6 +104,11 @@ EFFECTS = {
         coefficients=(Coefficient("rolling_friction", "min", ("rolling_friction",), "-"),),
         energy=("dissipated_friction",), requires=("hertz", "rotation"),
         summary="torque mu_r R* (F_cn + F_adh) against the relative rolling, never reversing it"),
+    "twisting_resistance": Effect(
+        "twisting_resistance", "twisting", "twisting_resistance:SlidingTorque", ("friction",),
+        coefficients=(Coefficient("friction", "min", ("friction",), "-"),),
+        energy=("dissipated_friction",), requires=("hertz", "rotation"),
+        summary="torque 3 pi/16 mu a (F_cn + F_adh) against the relative spin about the normal, never reversing it"),
 }
 
 

@@ -1,7 +1,7 @@
 """Rotation of solid spheres (beyond the paper, which has none; docs/physics.md sec. 10).
 
     I = 2/5 m r^2                          moment of inertia of a solid sphere, kg m^2
-    d(omega)/dt = tau / I                  tau: torque of the tangential and rolling forces, N m
+    d(omega)/dt = tau / I                  tau: torque of the tangential forces and the couples, N m
     v_rel = v_i - v_j + (a_i omega_i + a_j omega_j) x n     velocity of i's contact point relative to j's
 
 n points from i to j; a is the distance from a centre to the contact point: r - delta/2 for a
