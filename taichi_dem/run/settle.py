@@ -9,7 +9,7 @@ Two preparations:
   neighbours, which 1 g cannot close in any affordable time, and an adhesive contact locks at
   first touch. The bed is therefore
     1. loaded: gravity raised `bed.settle_gravity_factor` times (default 1000) with a drag
-       `bed.settle_damping` (default 1e5 1/s) for at least `bed.settle_load_time`, at the
+       `bed.settle_damping` (default 1e5 1/s) for `bed.settle_load_time`, at the
        preparation surface energy `bed.prep_surface_energy` (default: the material's), so that
        spheres slide into place before the contacts lock (at PREP_DT_FRACTION of t_R, twice the
        automatic dt);
@@ -17,10 +17,11 @@ Two preparations:
        porosity or a pressure, holds and goes back, still loaded;
     2. switched: Gamma ramped to the impact value in `SWITCH_STEPS` steps while the raised
        gravity still holds the contacts closed (a contact that opens by 0.1 nm with zero-range
-       adhesion never closes again), then held loaded for `HOLD_FRACTION` of the load time;
+       adhesion never closes again), then held loaded for `HOLD_FRACTION` of the load time and
+       on until every sphere touches something (load and hold within `bed.settle_max_time`);
     3. released: gravity ramped back to 1 g over `bed.settle_release_time`;
-    4. relaxed: the drag ramped from `bed.settle_relax_damping` to zero over
-       `bed.settle_relax_time`;
+    4. relaxed: the drag lowered geometrically from `bed.settle_relax_damping` to
+       `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
     5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all.
   The generated bed starts `bed.compaction` looser than `bed.porosity`, the bulk porosity that
   loading removes, so that the settled bed ends at the target.
@@ -46,12 +47,13 @@ from .progress import Progress
 SETTLE_DAMPING_RAYLEIGH = 0.1   # lattice settling drag: 0.1 / t_R (1/s)
 PREP_DT_FRACTION = 0.1          # loaded preparation dt: 0.1 min(t_R, t_c), twice "auto", a third of the bound
 SWITCH_STEPS = 10               # steps over which Gamma goes from the preparation to the impact value
+RELAX_DRAG_SPAN = 1e-3          # relaxation drag: from bed.settle_relax_damping down to this fraction of it
 HOLD_FRACTION = 0.1             # loaded hold after the switch, as a fraction of the load time
 CONTACT_GAP = 1e-8              # a contact: gap <= 1e-8 R* (pairs) or 1e-8 r (walls)
 REFERENCE_SPEED = 0.2           # m/s: the quiet limit is a fraction of this incident's kinetic energy
 QUIET_FRACTION = 1e-3           # kinetic energy limit of the undamped check, fraction of the above
 MAX_TOP_MOVE = 1e-9             # m, largest move of the bed top during the undamped check
-LOAD_QUIET_QUANTILE = 0.99      # loading ends (after settle_load_time) when this share is slower than quiet
+LOAD_QUIET_QUANTILE = 0.99      # the loaded bed's speed is reported as this quantile (a rattler may go on moving)
 PLATE_STEPS = 10                # steps between moves of the press plate
 PLATE_MAX_STEPS = 50_000_000    # give up pressing after this many steps
 CHECK_STRIDE = 10               # steps between velocity samples of the undamped check
@@ -254,6 +256,9 @@ class _Preparation:
         p = self.sim.engine.state.position.to_numpy()[self.bed_ids]
         return float(np.max(p[:, 2] + self.asm.radius[self.bed_ids]))
 
+    def _contactless(self):
+        return int(np.sum(self.sim.engine.state.n_contacts.to_numpy()[self.bed_ids] == 0))
+
     def _steps(self, duration):
         return max(1, int(math.ceil(duration / self.dt)))
 
@@ -277,7 +282,6 @@ class _Preparation:
         gamma_prep = bed.prep_surface_energy
         if self.gamma_impact is not None and gamma_prep is not None:
             self._set_gamma(self._prep_table(gamma_prep))
-        max_time = bed.max_settle_time(True)
         total = (self._steps(bed.settle_load_time) + SWITCH_STEPS + self._steps(HOLD_FRACTION * bed.settle_load_time)
                  + self._steps(bed.settle_release_time) + self._steps(bed.settle_relax_time)
                  + self._steps(bed.settle_check_time))
@@ -286,22 +290,16 @@ class _Preparation:
         # 1. loaded
         t0 = time.perf_counter()
         self._set(factor, load_drag)
-        min_steps, max_steps = self._steps(bed.settle_load_time), self._steps(max_time)
-        done, speed = 0, math.inf
-        while done < max_steps:
-            n = min(self.chunk, max_steps - done)
-            self._advance(n)
-            done += n
-            bar.update(sim.engine.step[None])
-            if done >= min_steps:
-                speeds = np.linalg.norm(self._bed_velocity(), axis=1)
-                speed = float(np.max(speeds))
-                # a rattler in its cage may go on moving: the bulk of the bed decides
-                if float(np.quantile(speeds, LOAD_QUIET_QUANTILE)) < bed.settle_quiet_speed:
-                    break
-        self.phases["load"] = {"steps": done, "time": done * self.dt, "gravity_factor": factor, "damping": load_drag,
-                               "surface_energy": gamma_prep, "max_speed": speed,
-                               "wall_time_s": time.perf_counter() - t0}
+        n_load = self._steps(bed.settle_load_time)
+        self._run_steps(n_load, bar)
+        speeds = np.linalg.norm(self._bed_velocity(), axis=1)
+        # the bulk is still compacting when the load time is up (about 1 cm/s after 0.4 ms at
+        # 1000 g): the load time sets the compaction, and `bed.compaction` the looser start that
+        # leaves the bed at its target porosity
+        self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "gravity_factor": factor,
+                               "damping": load_drag, "surface_energy": gamma_prep, "max_speed": float(np.max(speeds)),
+                               "bulk_speed": float(np.quantile(speeds, LOAD_QUIET_QUANTILE)),
+                               "contactless": self._contactless(), "wall_time_s": time.perf_counter() - t0}
         # 1b. press (still loaded, preparation Gamma)
         if bed.press is not None:
             self.phases["press"] = self._press(bed.press, bar)
@@ -312,9 +310,19 @@ class _Preparation:
             for k in range(1, SWITCH_STEPS + 1):
                 self._set_gamma(start_table + (self.gamma_impact - start_table) * (k / SWITCH_STEPS))
                 self._advance(1)
+        # Held loaded at the impact Gamma, which stops the bulk, until every sphere has landed: one
+        # still falling in a void at the release stays a rattler (1 g takes ~0.5 ms to close 1 um).
         hold = self._steps(HOLD_FRACTION * bed.settle_load_time)
+        longest = max(hold, self._steps(bed.max_settle_time(True) - bed.settle_load_time))
         self._run_steps(hold, bar)
-        self.phases["switch"] = {"steps": SWITCH_STEPS + hold, "wall_time_s": time.perf_counter() - t0}
+        falling = self._contactless()
+        while falling > 0 and hold < longest:
+            n = min(self.chunk, longest - hold)
+            self._run_steps(n, bar)
+            hold += n
+            falling = self._contactless()
+        self.phases["switch"] = {"steps": SWITCH_STEPS + hold, "time": (SWITCH_STEPS + hold) * self.dt,
+                                 "contactless": falling, "wall_time_s": time.perf_counter() - t0}
         # 3. release: gravity back to 1 g
         t0 = time.perf_counter()
         n_release = self._steps(bed.settle_release_time)
@@ -322,12 +330,17 @@ class _Preparation:
         self._set(1.0)
         self.phases["release"] = {"steps": n_release, "time": n_release * self.dt,
                                   "wall_time_s": time.perf_counter() - t0}
-        # 4. relax: drag to zero
+        # 4. relax: the drag falls geometrically, RELAX_DRAG_SPAN over the relax time, then to zero.
+        # Each mode is damped best near critical drag, twice its frequency: from ~6e6 rad/s (a
+        # contact) down to ~4e4 rad/s (a sphere rocking on a single contact). A linear ramp
+        # spends its last 3 % below 1e5 1/s, too short for the slow modes, which the strong drag
+        # before only froze out of equilibrium.
         t0 = time.perf_counter()
         n_relax = self._steps(bed.settle_relax_time)
-        self._ramp(n_relax, bar, lambda s: self._set(damping=relax_drag * (1.0 - s)))
+        self._ramp(n_relax, bar, lambda s: self._set(damping=relax_drag * RELAX_DRAG_SPAN ** s))
         self._set(damping=0.0)
         self.phases["relax"] = {"steps": n_relax, "time": n_relax * self.dt, "damping_start": relax_drag,
+                                "damping_end": relax_drag * RELAX_DRAG_SPAN,
                                 "wall_time_s": time.perf_counter() - t0}
         # 5. undamped check
         t0 = time.perf_counter()

@@ -26,6 +26,7 @@ PREP_KEYS = ("prep_surface_energy", "settle_gravity_factor", "settle_load_time",
              "settle_relax_time", "settle_relax_damping", "settle_check_time", "compaction",
              "max_contactless_fraction", "min_coordination", "min_surface_coordination", "max_force_ratio",
              "porosity_tolerance", "prepared", "press")
+LOAD_OVERTIME = 1.5              # random beds: load + loaded hold last at most this many settle_load_time
 DISTRIBUTIONS = ("lognormal", "monodisperse")
 # m: sphere sizes the simulator accepts. Outside, the mass (r^3 rho) or the critical times under- or
 # overflow (1e-300 gives a zero mass, 1e300 an infinite one); 1 nm to 10 m covers powders to boulders.
@@ -127,7 +128,7 @@ class BedSpec:
     path: str | None = None
     settle: bool | None = None          # None: settle when gravity or adhesion is on
     settle_quiet_speed: float = 1e-3    # m/s, the bed is at rest when no bed particle is faster
-    settle_max_time: float | None = None  # s, longest settling (lattice: 5e-5, warning) or loading (random: settle_load_time)
+    settle_max_time: float | None = None  # s, longest settling (lattice: 5e-5, warning) or load + loaded hold (random: 1.5 settle_load_time)
     settle_damping: float | None = None # 1/s, drag while settling; default 0.1 / t_R (lattice), 1e5 (random, loaded)
     # loaded preparation of random beds under gravity (run/settle.py)
     prep_surface_energy: float | None = None  # J/m^2, Gamma of the bed material while loaded; None: its own
@@ -147,10 +148,10 @@ class BedSpec:
     press: PressSpec | None = None            # [bed.press]
 
     def max_settle_time(self, loaded):
-        """The settle_max_time in force: given, else settle_load_time loaded (random beds), 5e-5 s otherwise."""
+        """The settle_max_time in force: given, else 1.5 settle_load_time loaded (random beds), 5e-5 s otherwise."""
         if self.settle_max_time is not None:
             return self.settle_max_time
-        return self.settle_load_time if loaded else 5e-5
+        return LOAD_OVERTIME * self.settle_load_time if loaded else 5e-5
     floor: bool = True                  # a wall at z = 0 under the bed
     side_walls: bool | None = None      # None: the bed's container walls for random beds
 
