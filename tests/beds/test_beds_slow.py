@@ -45,8 +45,6 @@ def test_case_bed_meets_the_targets(case_bed):
     assert report["max_force_ratio"] < 0.1 and report["check_kinetic_max"] < 1.5e-14
 
 
-@pytest.mark.xfail(strict=True, reason="a known miss: one surface sphere of the case's bed (seed 1, rotation and "
-                                       "the spring) has no contact (README, 'Beds that bear load')")
 def test_case_bed_has_no_surface_sphere_hanging_free(case_bed):
     _, _, _, _, z, surface, _ = case_bed
     assert np.sum(z[surface] == 0) == 0

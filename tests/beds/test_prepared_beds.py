@@ -57,6 +57,17 @@ def test_coordination_matches_an_independent_count(prepared):
     assert z.mean() > 2.5 and np.mean(z == 0) <= 0.02
 
 
+def test_the_loaded_hold_waits_until_every_sphere_has_landed(prepared):
+    """This bed has spheres still falling in voids when its load time is up; held loaded at the
+    impact Gamma, they land before the release, and none is left without a contact."""
+    _, a, report = prepared
+    load, switch = report["phases"]["load"], report["phases"]["switch"]
+    assert load["contactless"] > 0
+    assert switch["contactless"] == 0
+    assert switch["time"] > 0.1 * load["time"] + 10 * report["dt"]      # held past the shortest hold
+    assert np.sum(coordination(a["positions"], a["radii"], a["box_min"], a["box_max"]) == 0) == 0
+
+
 def test_bulk_porosity_matches_an_independent_estimate(prepared):
     _, a, report = prepared
     estimate = bulk_porosity(a["positions"], a["radii"], a["box_min"], a["box_max"])
@@ -123,7 +134,7 @@ def test_prepare_refuses_a_file_bed(prepared, capsys):
     assert "bed.kind" in capsys.readouterr().err
 
 
-SPRING_EFFECTS = '"rotation", "tangential_spring", "rolling_resistance"'
+SPRING_EFFECTS = '"rotation", "tangential_spring", "rolling_resistance", "twisting_resistance"'
 
 
 def _with_spring(text):
