@@ -293,9 +293,9 @@ class _Preparation:
         n_load = self._steps(bed.settle_load_time)
         self._run_steps(n_load, bar)
         speeds = np.linalg.norm(self._bed_velocity(), axis=1)
-        # the bulk is still compacting when the load time is up (about 1 cm/s after 0.4 ms at
-        # 1000 g): the load time sets the compaction, and `bed.compaction` the looser start that
-        # leaves the bed at its target porosity
+        # the bulk is still compacting when the load time is up (after 0.4 ms at 1000 g the median
+        # sphere moves at ~1 cm/s, the 99th percentile at ~9 cm/s): the load time sets the
+        # compaction, and `bed.compaction` the looser start that leaves the bed at its target
         self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "gravity_factor": factor,
                                "damping": load_drag, "surface_energy": gamma_prep, "max_speed": float(np.max(speeds)),
                                "bulk_speed": float(np.quantile(speeds, LOAD_QUIET_QUANTILE)),
