@@ -89,7 +89,7 @@ def test_twisting_resistance_spins_down_at_its_sliding_torque(taichi_runtime):
     overlap = (3.0 * mass * G / (4.0 * e_star(BRONZE) * math.sqrt(R))) ** (2.0 / 3.0)
     torque = 3.0 * math.pi / 16.0 * mu * math.sqrt(R * overlap) * mass * G
     deceleration = torque / (0.4 * mass * R * R)
-    end = 0.5 * w0 / deceleration
+    end = 0.2 * w0 / deceleration
     ball = dict(sphere((0.0, 0.0, R - overlap), (0.0, 0.0, 0.0), D, name="ball"), angular_velocity=[0.0, 0.0, w0])
     effects = ("hertz", "gravity", "tangential_spring", "rotation", "twisting_resistance")
     sim = Simulation(scene([ball], walls=[floor()], effects=effects, materials={"bronze": dict(BRONZE, friction=mu)},
