@@ -28,8 +28,8 @@ n = 250
 seed = 3
 material = "bronze"
 prep_surface_energy = 0.1
-settle_load_time = 1e-5
-settle_relax_time = 1e-5
+settle_load_time = 2e-4
+settle_relax_time = 1e-4
 min_coordination = 0.0
 min_surface_coordination = 0.0
 max_contactless_fraction = 1.0
@@ -151,7 +151,10 @@ def test_runs_of_a_bed_that_fails_are_failed_without_running(tmp_path, monkeypat
         return real_prepare(bed, live)
 
     monkeypatch.setattr(sweep, "execute_prepare", counted)
-    scene = SCENE.replace("min_coordination = 0.0", "min_coordination = 20.0")
+    # a bed meant to fail need not be prepared well: the shortest preparation
+    scene = (SCENE.replace("min_coordination = 0.0", "min_coordination = 20.0")
+             .replace("settle_load_time = 2e-4", "settle_load_time = 1e-5")
+             .replace("settle_relax_time = 1e-4", "settle_relax_time = 1e-5"))
     path = _sweep(tmp_path, '"impact.speed" = [0.2, 0.4, 0.6]', scene)
     out = tmp_path / "out"
     key = bed_key(load_scene(tmp_path / "scene.toml", []))
