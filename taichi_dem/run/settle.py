@@ -9,22 +9,24 @@ Two preparations:
   neighbours, which 1 g cannot close in any affordable time, and an adhesive contact locks at
   first touch. The bed is therefore
     1. loaded: gravity raised `bed.settle_gravity_factor` times (default 1000) with a drag
-       `bed.settle_damping` (default 1e5 1/s) for `bed.settle_load_time`, at the
-       preparation surface energy `bed.prep_surface_energy` (default: the material's), so that
-       spheres slide into place before the contacts lock (at PREP_DT_FRACTION of t_R, twice the
-       automatic dt);
+       `bed.settle_damping` (default 1e5 1/s) until the bulk porosity is down to just above
+       `bed.porosity`, within `bed.settle_load_time` (all of it with a press), at the preparation surface energy
+       `bed.prep_surface_energy` (default: the material's), so that spheres slide into place
+       before the contacts lock (at PREP_DT_FRACTION of t_R, 4x the automatic dt);
     1b. pressed ([bed.press] only): a plate with no adhesion or friction moves down to a global
        porosity or a pressure, holds and goes back, still loaded;
     2. switched: Gamma ramped to the impact value in `SWITCH_STEPS` steps while the raised
        gravity still holds the contacts closed (a contact that opens by 0.1 nm with zero-range
        adhesion never closes again), then held loaded for `HOLD_FRACTION` of the load time and
-       on until every sphere touches something (load and hold within `bed.settle_max_time`);
+       on until every sphere touches something, for at most `bed.settle_max_time` less the
+       load time, and no longer than the bulk porosity stays above just below the target;
     3. released: gravity ramped back to 1 g over `bed.settle_release_time`;
     4. relaxed: the drag lowered geometrically from `bed.settle_relax_damping` to
        `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
-    5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all.
-  The generated bed starts `bed.compaction` looser than `bed.porosity`, the bulk porosity that
-  loading removes, so that the settled bed ends at the target.
+    5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all; a bed not at rest is
+       relaxed and checked again, `bed.settle_relax_tries` times in all.
+  The generated bed starts `bed.compaction` looser than `bed.porosity`, so that loading has that
+  much bulk porosity to remove before it stops at the target.
 
 The acceptance report (`acceptance`) is measured from the bed's positions and radii alone: a
 contact is a gap <= 1e-8 R* (sphere-sphere) or <= 1e-8 r (sphere-wall), the coordination Z of a
@@ -45,10 +47,18 @@ from ..physics.timestep import AUTO_FRACTION
 from .progress import Progress
 
 SETTLE_DAMPING_RAYLEIGH = 0.1   # lattice settling drag: 0.1 / t_R (1/s)
-PREP_DT_FRACTION = 0.1          # loaded preparation dt: 0.1 min(t_R, t_c), twice "auto", a third of the bound
+# loaded preparation dt: 0.2 min(t_R, t_c), 4x "auto", two thirds of the stability bound. Nothing in
+# the preparation is an impact: its fastest contact is a sphere landing at the drag's terminal speed,
+# f g / zeta ~ 0.1 m/s, a Hertz contact of 0.25-0.35 us (40-60 steps), and its stiffest contact,
+# held by 1000 m g plus adhesion, vibrates at omega dt < 0.07 (Verlet is stable below 2). Measured on the case's beds against 0.1:
+# the same Z within 0.04, max_force_ratio and check energy of the same size, in half the time.
+PREP_DT_FRACTION = 0.2
 SWITCH_STEPS = 10               # steps over which Gamma goes from the preparation to the impact value
 RELAX_DRAG_SPAN = 1e-3          # relaxation drag: from bed.settle_relax_damping down to this fraction of it
-HOLD_FRACTION = 0.1             # loaded hold after the switch, as a fraction of the load time
+HOLD_FRACTION = 0.1             # shortest loaded hold after the switch, as a fraction of the load time
+LOAD_MARGIN = 0.25              # the load ends this share of bed.porosity_tolerance above the target,
+LOAD_MAX_FALLING = 0.05         # and no sooner than this share of the spheres is left without a contact
+HOLD_MARGIN = 0.5               # the hold ends this share of bed.porosity_tolerance below the target
 CONTACT_GAP = 1e-8              # a contact: gap <= 1e-8 R* (pairs) or 1e-8 r (walls)
 REFERENCE_SPEED = 0.2           # m/s: the quiet limit is a fraction of this incident's kinetic energy
 QUIET_FRACTION = 1e-3           # kinetic energy limit of the undamped check, fraction of the above
@@ -256,6 +266,11 @@ class _Preparation:
         p = self.sim.engine.state.position.to_numpy()[self.bed_ids]
         return float(np.max(p[:, 2] + self.asm.radius[self.bed_ids]))
 
+    def _bulk_porosity_now(self):
+        p, r = self._bed_now()
+        info = self.asm.bed_info
+        return bulk_porosity(p, r, info["box_min"], info["box_max"], info["periodic"])
+
     def _contactless(self):
         return int(np.sum(self.sim.engine.state.n_contacts.to_numpy()[self.bed_ids] == 0))
 
@@ -282,22 +297,39 @@ class _Preparation:
         gamma_prep = bed.prep_surface_energy
         if self.gamma_impact is not None and gamma_prep is not None:
             self._set_gamma(self._prep_table(gamma_prep))
-        total = (self._steps(bed.settle_load_time) + SWITCH_STEPS + self._steps(HOLD_FRACTION * bed.settle_load_time)
-                 + self._steps(bed.settle_release_time) + self._steps(bed.settle_relax_time)
-                 + self._steps(bed.settle_check_time))
+        n_load_max = self._steps(bed.settle_load_time)
+        longest_hold = max(self._steps(HOLD_FRACTION * bed.settle_load_time),
+                           self._steps(bed.max_settle_time(True) - bed.settle_load_time))
+        total = (n_load_max + SWITCH_STEPS + longest_hold + self._steps(bed.settle_release_time)
+                 + bed.settle_relax_tries * (self._steps(bed.settle_relax_time) + self._steps(bed.settle_check_time)))
         bar = Progress("prepare", total, self.dt, enabled=sim.progress)
 
-        # 1. loaded
+        # 1. loaded: the bulk compacts at a near-steady rate the whole time (0.48 beds: about 0.01
+        # per 60 us at 1000 g, the median sphere still at ~1 cm/s after 0.4 ms), at a rate that
+        # differs from seed to seed (the same start ended 0.466-0.474 after 0.4 ms). So the load
+        # ends as soon as the bulk porosity is down to LOAD_MARGIN of the tolerance above the
+        # target (displacement control, like the tablet pressed to a volume), within
+        # bed.settle_load_time; the hold (step 2) compacts a little more. Not before most spheres
+        # have landed, though: while the bed falls as a whole, its bulk region (measured down from
+        # its top) sees the porosity of a bed that has not settled. A press sets the density
+        # itself: then the load lasts bed.settle_load_time.
         t0 = time.perf_counter()
         self._set(factor, load_drag)
-        n_load = self._steps(bed.settle_load_time)
-        self._run_steps(n_load, bar)
+        to_target = bed.press is None
+        highest = bed.porosity + LOAD_MARGIN * bed.porosity_tolerance
+        n_load, reached = 0, False
+        while n_load < n_load_max and not reached:
+            n = min(self.chunk, n_load_max - n_load)
+            self._run_steps(n, bar)
+            n_load += n
+            if to_target and self._contactless() <= LOAD_MAX_FALLING * len(self.bed_ids):
+                porosity = self._bulk_porosity_now()
+                reached = porosity is not None and porosity <= highest
         speeds = np.linalg.norm(self._bed_velocity(), axis=1)
-        # the bulk is still compacting when the load time is up (after 0.4 ms at 1000 g the median
-        # sphere moves at ~1 cm/s, the 99th percentile at ~9 cm/s): the load time sets the
-        # compaction, and `bed.compaction` the looser start that leaves the bed at its target
         self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "gravity_factor": factor,
-                               "damping": load_drag, "surface_energy": gamma_prep, "max_speed": float(np.max(speeds)),
+                               "damping": load_drag, "surface_energy": gamma_prep,
+                               "ended": "porosity" if reached else "time",
+                               "bulk_porosity": self._bulk_porosity_now(), "max_speed": float(np.max(speeds)),
                                "bulk_speed": float(np.quantile(speeds, LOAD_QUIET_QUANTILE)),
                                "contactless": self._contactless(), "wall_time_s": time.perf_counter() - t0}
         # 1b. press (still loaded, preparation Gamma)
@@ -310,19 +342,30 @@ class _Preparation:
             for k in range(1, SWITCH_STEPS + 1):
                 self._set_gamma(start_table + (self.gamma_impact - start_table) * (k / SWITCH_STEPS))
                 self._advance(1)
-        # Held loaded at the impact Gamma, which stops the bulk, until every sphere has landed: one
-        # still falling in a void at the release stays a rattler (1 g takes ~0.5 ms to close 1 um).
-        hold = self._steps(HOLD_FRACTION * bed.settle_load_time)
-        longest = max(hold, self._steps(bed.max_settle_time(True) - bed.settle_load_time))
-        self._run_steps(hold, bar)
-        falling = self._contactless()
-        while falling > 0 and hold < longest:
-            n = min(self.chunk, longest - hold)
+        # Held loaded at the impact Gamma until every sphere has landed (one still falling in a void
+        # at the release stays a rattler: 1 g takes ~0.5 ms to close 1 um), for at least
+        # HOLD_FRACTION of the load time. The deep bulk, which carries more of the raised weight
+        # above it than adhesion holds, goes on compacting (0.0002-0.013 in 200 us on the case's
+        # beds): the hold also ends once the bulk porosity is HOLD_MARGIN of the tolerance below
+        # the target.
+        shortest = self._steps(HOLD_FRACTION * bed.settle_load_time)
+        lowest = bed.porosity - HOLD_MARGIN * bed.porosity_tolerance
+        hold, ended = 0, "time"
+        while hold < longest_hold:
+            n = min(self.chunk, longest_hold - hold)
             self._run_steps(n, bar)
             hold += n
             falling = self._contactless()
+            porosity = self._bulk_porosity_now() if to_target else None
+            if porosity is not None and porosity <= lowest:
+                ended = "porosity"
+                break
+            if hold >= shortest and falling == 0:
+                ended = "landed"
+                break
         self.phases["switch"] = {"steps": SWITCH_STEPS + hold, "time": (SWITCH_STEPS + hold) * self.dt,
-                                 "contactless": falling, "wall_time_s": time.perf_counter() - t0}
+                                 "ended": ended, "contactless": falling, "bulk_porosity": self._bulk_porosity_now(),
+                                 "wall_time_s": time.perf_counter() - t0}
         # 3. release: gravity back to 1 g
         t0 = time.perf_counter()
         n_release = self._steps(bed.settle_release_time)
@@ -330,21 +373,44 @@ class _Preparation:
         self._set(1.0)
         self.phases["release"] = {"steps": n_release, "time": n_release * self.dt,
                                   "wall_time_s": time.perf_counter() - t0}
-        # 4. relax: the drag falls geometrically, RELAX_DRAG_SPAN over the relax time, then to zero.
-        # Each mode is damped best near critical drag, twice its frequency: from ~6e6 rad/s (a
-        # contact) down to ~4e4 rad/s (a sphere rocking on a single contact). A linear ramp
-        # spends its last 3 % below 1e5 1/s, too short for the slow modes, which the strong drag
-        # before only froze out of equilibrium.
+        # 4-5. relax, then check undamped; a bed not yet at rest (a sphere still rolling off its
+        # support, a chain still turning) is relaxed and checked again, bed.settle_relax_tries in all
+        limit = QUIET_FRACTION * self.reference_energy()
+        tries = []
+        for _ in range(bed.settle_relax_tries):
+            tries.append(self._relax(bar, relax_drag))
+            kinetic, top_move, ratio = self._check(bar)
+            tries[-1].update({"check_kinetic_max": kinetic, "check_top_move": top_move,
+                              "max_force_ratio": float(np.max(ratio))})
+            if kinetic < limit and top_move < MAX_TOP_MOVE and np.max(ratio) < bed.max_force_ratio:
+                break
+        self.phases["relax"] = {**tries[-1], "tries": len(tries), "steps": sum(t["steps"] for t in tries),
+                                "time": sum(t["time"] for t in tries),
+                                "wall_time_s": sum(t["wall_time_s"] for t in tries), "each": tries}
+        bar.close(sim.engine.step[None])
+        steps = int(sim.engine.step[None])
+        return self._report(steps, kinetic, top_move, ratio, time.perf_counter() - wall_start)
+
+    def _relax(self, bar, relax_drag):
+        """The drag falls geometrically, RELAX_DRAG_SPAN over the relax time, then to zero.
+
+        Each mode is damped best near critical drag, twice its frequency: from ~6e6 rad/s (a
+        contact) down to ~4e4 rad/s (a sphere rocking on a single contact). A linear ramp spends
+        its last 3 % below 1e5 1/s, too short for the slow modes, which the strong drag before
+        only froze out of equilibrium."""
         t0 = time.perf_counter()
-        n_relax = self._steps(bed.settle_relax_time)
+        n_relax = self._steps(self.bed.settle_relax_time)
         self._ramp(n_relax, bar, lambda s: self._set(damping=relax_drag * RELAX_DRAG_SPAN ** s))
         self._set(damping=0.0)
-        self.phases["relax"] = {"steps": n_relax, "time": n_relax * self.dt, "damping_start": relax_drag,
-                                "damping_end": relax_drag * RELAX_DRAG_SPAN,
-                                "wall_time_s": time.perf_counter() - t0}
-        # 5. undamped check
+        return {"steps": n_relax, "time": n_relax * self.dt, "damping_start": relax_drag,
+                "damping_end": relax_drag * RELAX_DRAG_SPAN, "wall_time_s": time.perf_counter() - t0}
+
+    def _check(self, bar):
+        """The undamped check: largest kinetic energy, largest move of the top, and each sphere's
+        net force over its weight (0 for a sphere without contacts)."""
+        sim = self.sim
         t0 = time.perf_counter()
-        n_check = self._steps(bed.settle_check_time)
+        n_check = self._steps(self.bed.settle_check_time)
         top_start = self._bed_top()
         v_start = self._bed_velocity()
         kinetic, top_move = self._bed_kinetic(), 0.0
@@ -385,9 +451,7 @@ class _Preparation:
         self.instant_ratio = np.where(touching, instant / weight, 0.0)
         self.endpoint_ratio = np.where(touching, endpoint_force / weight, 0.0)
         self.phases["check"] = {"steps": n_check, "time": n_check * self.dt, "wall_time_s": time.perf_counter() - t0}
-        bar.close(sim.engine.step[None])
-        steps = int(sim.engine.step[None])
-        return self._report(steps, kinetic, top_move, ratio, time.perf_counter() - wall_start)
+        return kinetic, top_move, ratio
 
     # ------------------------------------------------------------------ pressing
     def _bed_now(self):
@@ -423,7 +487,7 @@ class _Preparation:
         area = (info["box_max"][0] - info["box_min"][0]) * (info["box_max"][1] - info["box_min"][1])
         top = float(np.max(p[:, 2] + r))
         solid = float(np.sum(4.0 / 3.0 * math.pi * r ** 3))
-        return {"bulk_porosity": bulk_porosity(p, r, info["box_min"], info["box_max"], info["periodic"]),
+        return {"bulk_porosity": self._bulk_porosity_now(),
                 "global_porosity": 1.0 - solid / (area * (top - info["box_min"][2]))}
 
     def _coordination_now(self):
@@ -594,6 +658,10 @@ def failures(report, bed):
                    f"{report['check_kinetic_limit']:.3g} J")
     if report["check_top_move"] >= MAX_TOP_MOVE:
         out.append(f"bed top moved {report['check_top_move']:.3g} m during the undamped check >= {MAX_TOP_MOVE:g} m")
+    if not report["quiet"] or report["max_force_ratio"] >= bed.max_force_ratio:      # the last three: rest
+        tries = report["phases"]["relax"]["tries"]
+        out[-1] += (f" (not at rest after {tries} relaxation{'s' if tries > 1 else ''} of "
+                    f"bed.settle_relax_time = {bed.settle_relax_time:g} s; raise it or bed.settle_relax_tries)")
     after = report["bulk_porosity_after"]
     if after is None:
         out.append("bulk porosity not measurable (bed too small for a bulk region two mean diameters in)")

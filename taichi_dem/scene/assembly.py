@@ -181,7 +181,8 @@ def _check_auto_run_length(scene, asm):
         loaded = loaded_preparation(scene)
         max_time = bed.max_settle_time(loaded)
         if loaded:
-            max_time += bed.settle_load_time + bed.settle_release_time + bed.settle_relax_time + bed.settle_check_time
+            max_time += (bed.settle_load_time + bed.settle_release_time
+                         + bed.settle_relax_tries * (bed.settle_relax_time + bed.settle_check_time))
         settle_steps = max_time / dt_auto
         if settle_steps > ENGINE_MAX_STEPS:
             raise SceneError(f"bed.settle_max_time = {max_time:g} s is {settle_steps:.3g} settling steps "

@@ -23,7 +23,7 @@ PRECISIONS = ("f64", "f32")
 EXECUTIONS = ("auto", "serial", "parallel")
 BED_KINDS = ("cubic_lattice", "random", "file")
 PREP_KEYS = ("prep_surface_energy", "settle_gravity_factor", "settle_load_time", "settle_release_time",
-             "settle_relax_time", "settle_relax_damping", "settle_check_time", "compaction",
+             "settle_relax_time", "settle_relax_damping", "settle_relax_tries", "settle_check_time", "compaction",
              "max_contactless_fraction", "min_coordination", "min_surface_coordination", "max_force_ratio",
              "porosity_tolerance", "prepared", "press")
 LOAD_OVERTIME = 1.5              # random beds: load + loaded hold last at most this many settle_load_time
@@ -133,10 +133,11 @@ class BedSpec:
     # loaded preparation of random beds under gravity (run/settle.py)
     prep_surface_energy: float | None = None  # J/m^2, Gamma of the bed material while loaded; None: its own
     settle_gravity_factor: float = 1000.0     # gravity raised this many times while loaded
-    settle_load_time: float = 4e-4            # s, shortest loaded time
+    settle_load_time: float = 4e-4            # s, longest loaded time (the load stops at `porosity`)
     settle_release_time: float = 1e-5         # s, gravity ramped back to 1 g
     settle_relax_time: float = 1.5e-4         # s, drag ramped to zero at 1 g
     settle_relax_damping: float | None = None # 1/s, drag at the start of relaxation; None: 0.1 / t_R
+    settle_relax_tries: int = 3               # relaxations + checks before a bed not at rest fails
     settle_check_time: float = 1e-5           # s, undamped acceptance check (at least 5e-6)
     compaction: float | None = None           # generated bed this much looser than `porosity`; None: COMPACTION
     max_contactless_fraction: float = 0.01    # acceptance: contactless spheres at most this fraction
@@ -469,6 +470,7 @@ def _bed(raw) -> BedSpec | None:
         settle_release_time=t.number("settle_release_time", 1e-5, positive=True),
         settle_relax_time=t.number("settle_relax_time", 1.5e-4, positive=True),
         settle_relax_damping=t.number("settle_relax_damping", None, nonnegative=True),
+        settle_relax_tries=t.integer("settle_relax_tries", 3, minimum=1),
         settle_check_time=t.number("settle_check_time", 1e-5, positive=True),
         compaction=t.number("compaction", None),
         max_contactless_fraction=t.number("max_contactless_fraction", 0.01, nonnegative=True),
@@ -499,10 +501,13 @@ def _bed(raw) -> BedSpec | None:
     return spec
 
 
-# Bulk porosity the loaded preparation removes (bed.compaction's default), measured with
-# benchmarks/bench_prepare.py on the 1,000-sphere bed of cases/random_bed_impact.toml (seed 1):
-# generated at target + 0.015, settled 0.0098 (0.40), 0.0099 (0.44), 0.0138 (0.48), 0.0335 (0.52) denser.
-COMPACTION = ((0.40, 0.010), (0.44, 0.010), (0.48, 0.015), (0.52, 0.035))
+# How much looser than the target a bed is generated (bed.compaction's default): the loaded
+# preparation stops once the bulk is down to the target, so a start looser than it can remove in
+# bed.settle_load_time leaves the bed too loose, and a start hardly looser has too little to fall.
+# Measured on the 1,000-sphere bed of cases/random_bed_impact.toml (seed 1) with these values: the
+# load reached the target after 0.20 ms (0.44) and 0.24-0.29 ms (0.48, seeds 1-5; 0.50); a 0.40
+# bed hardly compacts (0.0005 in 0.4 ms) and a 0.52 bed not fast enough (to 0.522 in 0.4 ms).
+COMPACTION = ((0.40, 0.010), (0.44, 0.014), (0.48, 0.026), (0.52, 0.045))
 
 
 def default_compaction(porosity):

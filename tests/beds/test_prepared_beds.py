@@ -68,6 +68,29 @@ def test_the_loaded_hold_waits_until_every_sphere_has_landed(prepared):
     assert np.sum(coordination(a["positions"], a["radii"], a["box_min"], a["box_max"]) == 0) == 0
 
 
+def test_the_load_ends_once_the_bulk_is_down_to_the_target(prepared):
+    """Loading stops by porosity, not by time: the bed, generated 0.02 looser, ends no looser than a
+    quarter of its tolerance (0.05) above the target, before the longest load (3e-4 s) is up."""
+    _, a, report = prepared
+    load = report["phases"]["load"]
+    assert load["ended"] == "porosity" and load["time"] < 3e-4 - 2 * report["dt"]
+    estimate = bulk_porosity(a["positions"], a["radii"], a["box_min"], a["box_max"])
+    assert report["bulk_porosity_generated"] > 0.48 + 0.0125
+    assert 0.48 - 0.05 <= estimate <= 0.48 + 0.0125 + 1e-3
+
+
+def test_a_bed_not_at_rest_is_relaxed_again_then_refused(tmp_path, capsys, taichi_runtime):
+    """Relaxed for 1 us only, the released bed is still moving in every check: it is relaxed and
+    checked bed.settle_relax_tries times, then refused with the key to raise."""
+    scene = tmp_path / "restless.toml"
+    scene.write_text(SMALL_BED.replace("max_force_ratio = 5.0", "max_force_ratio = 0.1")
+                     + "settle_relax_time = 1e-6\nsettle_relax_tries = 2\n")
+    assert _cli("prepare", scene, "--out", tmp_path / "restless.npz", "--quiet") == 3
+    err = capsys.readouterr().err
+    assert "not at rest after 2 relaxations of bed.settle_relax_time = 1e-06 s" in err
+    assert not (tmp_path / "restless.npz").exists()
+
+
 def test_bulk_porosity_matches_an_independent_estimate(prepared):
     _, a, report = prepared
     estimate = bulk_porosity(a["positions"], a["radii"], a["box_min"], a["box_max"])
@@ -105,6 +128,7 @@ def test_prepared_bed_released_with_no_impact_stays_quiet(prepared):
 def test_a_bed_failing_acceptance_exits_3(tmp_path, capsys, taichi_runtime):
     scene = tmp_path / "fail.toml"
     scene.write_text(SMALL_BED.replace("settle_load_time = 3e-4", "settle_load_time = 1e-5")
+                     .replace("settle_max_time = 6e-4", "settle_max_time = 2e-5")
                      .replace("min_coordination = 2.0", "min_coordination = 7.0"))
     assert _cli("prepare", scene, "--out", tmp_path / "fail.npz", "--quiet") == 3
     err = capsys.readouterr().err
