@@ -129,6 +129,35 @@ def bulk_porosity(positions, radii, box_min, box_max, periodic=False):
     return None if solid is None else 1.0 - solid
 
 
+def drop_heights(positions, radii, falling, walls=(), period=None):
+    """Centre heights at which the `falling` spheres (indices), each moved straight down, first
+    touch a sphere or a wall below them (lowest first, so that one may land on another that was
+    dropped); the others keep theirs. `walls`: (point, unit normal) pairs, those facing up block;
+    `period` (scene.periodic.LateralPeriod): columns across periodic sides by the minimum image."""
+    p = np.array(positions, dtype=float).reshape(-1, 3)
+    radii = np.asarray(radii, dtype=float)
+    for i in sorted(falling, key=lambda k: p[k, 2]):
+        delta = p - p[i]
+        if period is not None:
+            delta = period.minimum_image(delta)
+        reach = radii + radii[i]
+        across = delta[:, 0] ** 2 + delta[:, 1] ** 2
+        column = across < reach ** 2
+        column[i] = False
+        # moving down, sphere j is met where the centres are r_i + r_j apart, above j's centre
+        touch = p[i, 2] + delta[column, 2] + np.sqrt(reach[column] ** 2 - across[column])
+        heights = list(touch[touch <= p[i, 2]])
+        for point, normal in walls:
+            n = np.asarray(normal, dtype=float)
+            if n[2] > 1e-12:
+                z = point[2] + (radii[i] - n[0] * (p[i, 0] - point[0]) - n[1] * (p[i, 1] - point[1])) / n[2]
+                if z <= p[i, 2]:
+                    heights.append(z)
+        if heights:
+            p[i, 2] = max(heights)
+    return p[:, 2]
+
+
 def _histogram(values):
     counts = np.bincount(values) if len(values) else np.zeros(0, dtype=int)
     return {str(k): int(c) for k, c in enumerate(counts) if c}
@@ -271,6 +300,19 @@ class _Preparation:
         info = self.asm.bed_info
         return bulk_porosity(p, r, info["box_min"], info["box_max"], info["periodic"])
 
+    def _drop_falling(self):
+        """Move every bed sphere without a contact straight down to its first touch (drop_heights)."""
+        engine = self.sim.engine
+        positions = engine.state.position.to_numpy()
+        bed = positions[self.bed_ids]
+        falling = np.nonzero(engine.state.n_contacts.to_numpy()[self.bed_ids] == 0)[0]
+        z = drop_heights(bed, self.asm.radius[self.bed_ids], falling, bed_walls(self.asm), self.sim.period)
+        fall = bed[falling, 2] - z[falling]
+        positions[self.bed_ids, 2] = z
+        # the next step's skin check sees the move and rebuilds the neighbour rows
+        engine.state.position.from_numpy(positions)
+        return {"count": int(len(falling)), "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
+
     def _contactless(self):
         return int(np.sum(self.sim.engine.state.n_contacts.to_numpy()[self.bed_ids] == 0))
 
@@ -363,9 +405,18 @@ class _Preparation:
             if hold >= shortest and falling == 0:
                 ended = "landed"
                 break
+        # The last ones fall straight down at the drag's terminal speed through channels in a bed
+        # locked beside them (sideways speeds ~1e-13 m/s); 100-200 um more would take them 1-2 ms.
+        # Their fall is run forward instead: each moved down its free path to its first touch, as
+        # fast as it was falling, then held loaded to land and lock.
+        dropped = self._drop_falling() if falling > 0 else {"count": 0}
+        if dropped["count"]:
+            self._run_steps(shortest, bar)
+            hold += shortest
+            falling = self._contactless()
         self.phases["switch"] = {"steps": SWITCH_STEPS + hold, "time": (SWITCH_STEPS + hold) * self.dt,
-                                 "ended": ended, "contactless": falling, "bulk_porosity": self._bulk_porosity_now(),
-                                 "wall_time_s": time.perf_counter() - t0}
+                                 "ended": ended, "dropped": dropped, "contactless": falling,
+                                 "bulk_porosity": self._bulk_porosity_now(), "wall_time_s": time.perf_counter() - t0}
         # 3. release: gravity back to 1 g
         t0 = time.perf_counter()
         n_release = self._steps(bed.settle_release_time)

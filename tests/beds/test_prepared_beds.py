@@ -91,6 +91,23 @@ def test_a_bed_not_at_rest_is_relaxed_again_then_refused(tmp_path, capsys, taich
     assert not (tmp_path / "restless.npz").exists()
 
 
+def test_spheres_still_falling_when_the_hold_is_up_are_dropped_and_land(tmp_path, taichi_runtime):
+    """With the hold cut to its shortest, a few spheres are still falling in voids: each is moved
+    straight down its free path and lands; none is left without a contact, none overlaps."""
+    scene = tmp_path / "short_hold.toml"
+    scene.write_text(SMALL_BED.replace("settle_max_time = 6e-4", "settle_max_time = 3e-4"))
+    assert _cli("prepare", scene, "--out", tmp_path / "short.npz", "--quiet") == 0
+    with np.load(tmp_path / "short.npz") as data:
+        a = {k: data[k] for k in data.files}
+    dropped = json.loads(str(a["preparation"]))["phases"]["switch"]["dropped"]
+    assert dropped["count"] > 0 and dropped["max_fall"] > 1e-6
+    assert np.sum(coordination(a["positions"], a["radii"], a["box_min"], a["box_max"]) == 0) == 0
+    x, r = a["positions"], a["radii"]
+    gap = np.linalg.norm(x[:, None] - x[None], axis=2) - (r[:, None] + r[None])
+    np.fill_diagonal(gap, np.inf)
+    assert gap.min() > -1e-3 * r.min()
+
+
 def test_bulk_porosity_matches_an_independent_estimate(prepared):
     _, a, report = prepared
     estimate = bulk_porosity(a["positions"], a["radii"], a["box_min"], a["box_max"])

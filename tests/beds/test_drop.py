@@ -1,0 +1,46 @@
+"""The loaded hold's last step for spheres still falling: each moved straight down to its first
+touch. Expected heights by Pythagoras, by hand."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taichi_dem.run.settle import drop_heights
+from taichi_dem.scene.periodic import LateralPeriod
+
+FLOOR = [((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
+
+
+def test_a_sphere_lands_on_the_shoulder_of_the_sphere_below():
+    # centres 1 apart sideways, radii 1 + 1: they touch 2 apart, so sqrt(4 - 1) above the lower one
+    z = drop_heights([[0.0, 0.0, 10.0], [1.0, 0.0, 1.0]], [1.0, 1.0], [0], FLOOR)
+    assert z[0] == pytest.approx(1.0 + math.sqrt(3.0), rel=1e-12)
+    assert z[1] == 1.0
+
+
+def test_with_nothing_below_it_lands_on_the_floor_and_side_walls_do_not_stop_it():
+    walls = FLOOR + [((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))]
+    z = drop_heights([[0.5, 0.0, 10.0], [5.0, 0.0, 1.0]], [0.5, 1.0], [0], walls)
+    assert z[0] == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_column_of_falling_spheres_stacks_lowest_first():
+    z = drop_heights([[0.0, 0.0, 20.0], [0.0, 0.0, 5.0]], [2.0, 1.0], [0, 1], FLOOR)
+    assert z[1] == pytest.approx(1.0, rel=1e-12)
+    assert z[0] == pytest.approx(1.0 + 3.0, rel=1e-12)
+
+
+def test_a_sphere_beside_the_column_or_above_it_does_not_stop_it():
+    # one 2.5 away sideways (out of reach of 1 + 1), one above: the floor is what it meets
+    z = drop_heights([[0.0, 0.0, 10.0], [2.5, 0.0, 5.0], [0.0, 0.0, 13.0]], [1.0, 1.0, 1.0], [0], FLOOR)
+    assert z[0] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_the_column_reaches_across_a_periodic_side():
+    period = LateralPeriod(origin=(0.0, 0.0), period=(10.0, 10.0))
+    # x = 0.2 and x = 9.7 are 0.5 apart through the boundary
+    positions = [[0.2, 5.0, 10.0], [9.7, 5.0, 1.0]]
+    z = drop_heights(positions, [1.0, 1.0], [0], FLOOR, period)
+    assert z[0] == pytest.approx(1.0 + math.sqrt(4.0 - 0.25), rel=1e-12)
+    assert np.array_equal(drop_heights(positions, [1.0, 1.0], [0], FLOOR), [1.0, 1.0])
