@@ -17,16 +17,19 @@ Two preparations:
        porosity or a pressure, holds and goes back, still loaded;
     2. switched: Gamma ramped to the impact value in `SWITCH_STEPS` steps while the raised
        gravity still holds the contacts closed (a contact that opens by 0.1 nm with zero-range
-       adhesion never closes again), then held loaded for `HOLD_FRACTION` of the load time and
-       on until every sphere touches something, for at most `bed.settle_max_time` less the
-       load time, and no longer than the bulk porosity stays above just below the target;
+       adhesion never closes again), then held loaded until every sphere touches something (at
+       least `HOLD_FRACTION` of the load time, at most `bed.settle_max_time` less the load time),
+       or until the bulk porosity is `HOLD_MARGIN` of the tolerance below the target; spheres
+       still without a contact are then moved straight down to their first touch and held
+       loaded for `HOLD_FRACTION` of the load time more;
     3. released: gravity ramped back to 1 g over `bed.settle_release_time`;
     4. relaxed: the drag lowered geometrically from `bed.settle_relax_damping` to
        `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
     5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all; a bed not at rest is
        relaxed and checked again, `bed.settle_relax_tries` times in all.
   The generated bed starts `bed.compaction` looser than `bed.porosity`, so that loading has that
-  much bulk porosity to remove before it stops at the target.
+  much bulk porosity to remove before it stops at the target. `bed.porosity_tolerance` sets where
+  the load and the hold stop, besides the acceptance.
 
 The acceptance report (`acceptance`) is measured from the bed's positions and radii alone: a
 contact is a gap <= 1e-8 R* (sphere-sphere) or <= 1e-8 r (sphere-wall), the coordination Z of a
@@ -50,15 +53,16 @@ SETTLE_DAMPING_RAYLEIGH = 0.1   # lattice settling drag: 0.1 / t_R (1/s)
 # loaded preparation dt: 0.2 min(t_R, t_c), 4x "auto", two thirds of the stability bound. Nothing in
 # the preparation is an impact: its fastest contact is a sphere landing at the drag's terminal speed,
 # f g / zeta ~ 0.1 m/s, a Hertz contact of 0.25-0.35 us (40-60 steps), and its stiffest contact,
-# held by 1000 m g plus adhesion, vibrates at omega dt < 0.07 (Verlet is stable below 2). Measured on the case's beds against 0.1:
-# the same Z within 0.04, max_force_ratio and check energy of the same size, in half the time.
+# held by 1000 m g plus adhesion, vibrates at omega dt < 0.07 (Verlet is stable below 2). Measured
+# against 0.1 on the case's beds (seeds 4 and 5): Z within 0.005, max_force_ratio and check energy
+# of the same size, in half the time.
 PREP_DT_FRACTION = 0.2
 SWITCH_STEPS = 10               # steps over which Gamma goes from the preparation to the impact value
 RELAX_DRAG_SPAN = 1e-3          # relaxation drag: from bed.settle_relax_damping down to this fraction of it
 HOLD_FRACTION = 0.1             # shortest loaded hold after the switch, as a fraction of the load time
-LOAD_MARGIN = 0.25              # the load ends this share of bed.porosity_tolerance above the target,
-LOAD_MAX_FALLING = 0.05         # and no sooner than this share of the spheres is left without a contact
-HOLD_MARGIN = 0.5               # the hold ends this share of bed.porosity_tolerance below the target
+LOAD_MARGIN = 0.25              # the load ends at this share of bed.porosity_tolerance above the target,
+LOAD_MAX_CONTACTLESS = 0.05     # once at most this share of the spheres has no contact
+HOLD_MARGIN = 0.5               # the hold ends at this share of bed.porosity_tolerance below the target
 CONTACT_GAP = 1e-8              # a contact: gap <= 1e-8 R* (pairs) or 1e-8 r (walls)
 REFERENCE_SPEED = 0.2           # m/s: the quiet limit is a fraction of this incident's kinetic energy
 QUIET_FRACTION = 1e-3           # kinetic energy limit of the undamped check, fraction of the above
@@ -261,7 +265,6 @@ class _Preparation:
         if "adhesion" in sim.scene.simulation.effects:
             self.gamma_impact = sim.engine.pairs.table.surface_energy.to_numpy()
         self.current_gamma = self.gamma_impact
-        self.start_engine = sim.engine
 
     # the engine may be replaced (longer rows) by any advance: its pair table starts from the scene's
     def _set_gamma(self, table):
@@ -301,14 +304,16 @@ class _Preparation:
         return bulk_porosity(p, r, info["box_min"], info["box_max"], info["periodic"])
 
     def _drop_falling(self):
-        """Move every bed sphere without a contact straight down to its first touch (drop_heights)."""
+        """Move every bed sphere without a contact straight down to its first touch (drop_heights:
+        on any particle of the scene or a wall facing up); its count and how far they fell."""
         engine = self.sim.engine
+        falling = self.bed_ids[engine.state.n_contacts.to_numpy()[self.bed_ids] == 0]
+        if len(falling) == 0:
+            return {"count": 0, "max_fall": 0.0, "median_fall": 0.0}
         positions = engine.state.position.to_numpy()
-        bed = positions[self.bed_ids]
-        falling = np.nonzero(engine.state.n_contacts.to_numpy()[self.bed_ids] == 0)[0]
-        z = drop_heights(bed, self.asm.radius[self.bed_ids], falling, bed_walls(self.asm), self.sim.period)
-        fall = bed[falling, 2] - z[falling]
-        positions[self.bed_ids, 2] = z
+        z = drop_heights(positions, self.asm.radius, falling, bed_walls(self.asm), self.sim.period)
+        fall = positions[falling, 2] - z[falling]
+        positions[:, 2] = z
         # the next step's skin check sees the move and rebuilds the neighbour rows
         engine.state.position.from_numpy(positions)
         return {"count": int(len(falling)), "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
@@ -340,10 +345,11 @@ class _Preparation:
         if self.gamma_impact is not None and gamma_prep is not None:
             self._set_gamma(self._prep_table(gamma_prep))
         n_load_max = self._steps(bed.settle_load_time)
-        longest_hold = max(self._steps(HOLD_FRACTION * bed.settle_load_time),
-                           self._steps(bed.max_settle_time(True) - bed.settle_load_time))
-        total = (n_load_max + SWITCH_STEPS + longest_hold + self._steps(bed.settle_release_time)
-                 + bed.settle_relax_tries * (self._steps(bed.settle_relax_time) + self._steps(bed.settle_check_time)))
+        shortest_hold = self._steps(HOLD_FRACTION * bed.settle_load_time)
+        longest_hold = max(shortest_hold, self._steps(bed.max_settle_time(True) - bed.settle_load_time))
+        n_relax_check = self._steps(bed.settle_relax_time) + self._steps(bed.settle_check_time)
+        total = (n_load_max + SWITCH_STEPS + longest_hold + shortest_hold + self._steps(bed.settle_release_time)
+                 + bed.settle_relax_tries * n_relax_check)
         bar = Progress("prepare", total, self.dt, enabled=sim.progress)
 
         # 1. loaded: the bulk compacts at a near-steady rate the whole time (0.48 beds: about 0.01
@@ -358,15 +364,15 @@ class _Preparation:
         t0 = time.perf_counter()
         self._set(factor, load_drag)
         to_target = bed.press is None
-        highest = bed.porosity + LOAD_MARGIN * bed.porosity_tolerance
+        load_end_porosity = bed.porosity + LOAD_MARGIN * bed.porosity_tolerance
         n_load, reached = 0, False
         while n_load < n_load_max and not reached:
             n = min(self.chunk, n_load_max - n_load)
             self._run_steps(n, bar)
             n_load += n
-            if to_target and self._contactless() <= LOAD_MAX_FALLING * len(self.bed_ids):
+            if to_target and self._contactless() <= LOAD_MAX_CONTACTLESS * len(self.bed_ids):
                 porosity = self._bulk_porosity_now()
-                reached = porosity is not None and porosity <= highest
+                reached = porosity is not None and porosity <= load_end_porosity
         speeds = np.linalg.norm(self._bed_velocity(), axis=1)
         self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "gravity_factor": factor,
                                "damping": load_drag, "surface_energy": gamma_prep,
@@ -388,10 +394,9 @@ class _Preparation:
         # at the release stays a rattler: 1 g takes ~0.5 ms to close 1 um), for at least
         # HOLD_FRACTION of the load time. The deep bulk, which carries more of the raised weight
         # above it than adhesion holds, goes on compacting (0.0002-0.013 in 200 us on the case's
-        # beds): the hold also ends once the bulk porosity is HOLD_MARGIN of the tolerance below
-        # the target.
-        shortest = self._steps(HOLD_FRACTION * bed.settle_load_time)
-        lowest = bed.porosity - HOLD_MARGIN * bed.porosity_tolerance
+        # beds): whenever the bulk porosity is HOLD_MARGIN of the tolerance below the target, the
+        # hold ends, however short.
+        hold_end_porosity = bed.porosity - HOLD_MARGIN * bed.porosity_tolerance
         hold, ended = 0, "time"
         while hold < longest_hold:
             n = min(self.chunk, longest_hold - hold)
@@ -399,20 +404,20 @@ class _Preparation:
             hold += n
             falling = self._contactless()
             porosity = self._bulk_porosity_now() if to_target else None
-            if porosity is not None and porosity <= lowest:
+            if porosity is not None and porosity <= hold_end_porosity:
                 ended = "porosity"
                 break
-            if hold >= shortest and falling == 0:
+            if hold >= shortest_hold and falling == 0:
                 ended = "landed"
                 break
         # The last ones fall straight down at the drag's terminal speed through channels in a bed
-        # locked beside them (sideways speeds ~1e-13 m/s); 100-200 um more would take them 1-2 ms.
-        # Their fall is run forward instead: each moved down its free path to its first touch, as
-        # fast as it was falling, then held loaded to land and lock.
-        dropped = self._drop_falling() if falling > 0 else {"count": 0}
+        # locked beside them (sideways speeds ~1e-13 m/s), up to ~50 um more, which would take them
+        # another ~0.5 ms. Their fall is run forward instead: each moved down its free path to its
+        # first touch, as fast as it was falling, then held loaded to land and lock.
+        dropped = self._drop_falling()
         if dropped["count"]:
-            self._run_steps(shortest, bar)
-            hold += shortest
+            self._run_steps(shortest_hold, bar)
+            hold += shortest_hold
             falling = self._contactless()
         self.phases["switch"] = {"steps": SWITCH_STEPS + hold, "time": (SWITCH_STEPS + hold) * self.dt,
                                  "ended": ended, "dropped": dropped, "contactless": falling,
@@ -426,16 +431,15 @@ class _Preparation:
                                   "wall_time_s": time.perf_counter() - t0}
         # 4-5. relax, then check undamped; a bed not yet at rest (a sphere still rolling off its
         # support, a chain still turning) is relaxed and checked again, bed.settle_relax_tries in all
-        limit = QUIET_FRACTION * self.reference_energy()
         tries = []
         for _ in range(bed.settle_relax_tries):
             tries.append(self._relax(bar, relax_drag))
             kinetic, top_move, ratio = self._check(bar)
             tries[-1].update({"check_kinetic_max": kinetic, "check_top_move": top_move,
                               "max_force_ratio": float(np.max(ratio))})
-            if kinetic < limit and top_move < MAX_TOP_MOVE and np.max(ratio) < bed.max_force_ratio:
+            if self._quiet(kinetic, top_move) and np.max(ratio) < bed.max_force_ratio:
                 break
-        self.phases["relax"] = {**tries[-1], "tries": len(tries), "steps": sum(t["steps"] for t in tries),
+        self.phases["relax"] = {"tries": len(tries), "steps": sum(t["steps"] for t in tries),
                                 "time": sum(t["time"] for t in tries),
                                 "wall_time_s": sum(t["wall_time_s"] for t in tries), "each": tries}
         bar.close(sim.engine.step[None])
@@ -545,7 +549,7 @@ class _Preparation:
         p, r = self._bed_now()
         info = self.asm.bed_info
         a = acceptance(p, r, bed_walls(self.asm), info["box_min"], info["box_max"], info["periodic"])
-        return {"coordination_mean": a["coordination_mean"], "surface_coordination_mean": a["surface_coordination_mean"]}
+        return {key: a[key] for key in ("coordination_mean", "surface_coordination_mean")}
 
     def _press(self, press, bar):
         from ..scene.assembly import PLATE_MATERIAL, PLATE_PARKED
@@ -621,6 +625,10 @@ class _Preparation:
             self._run_steps(k, bar)
             done += k
 
+    def _quiet(self, kinetic, top_move):
+        """The undamped check's limits: kinetic energy and the move of the bed top."""
+        return kinetic < QUIET_FRACTION * self.reference_energy() and top_move < MAX_TOP_MOVE
+
     def reference_energy(self):
         scene = self.sim.scene
         if scene.impact is not None:
@@ -673,7 +681,7 @@ class _Preparation:
             "check_kinetic_max": kinetic,
             "check_kinetic_limit": limit,
             "check_top_move": top_move,
-            "quiet": bool(kinetic < limit and top_move < MAX_TOP_MOVE),
+            "quiet": bool(self._quiet(kinetic, top_move)),
             "porosity_target": bed.porosity,
             "bulk_porosity_generated": generated["bulk_porosity"],
             "bulk_porosity_before": generated["bulk_porosity"],
@@ -701,18 +709,21 @@ def failures(report, bed):
     if report["contactless_fraction"] > bed.max_contactless_fraction:
         out.append(f"contactless_fraction = {report['contactless_fraction']:.4g} > bed.max_contactless_fraction = "
                    f"{bed.max_contactless_fraction:g} ({report['contactless_count']} spheres)")
-    if report["max_force_ratio"] >= bed.max_force_ratio:
-        out.append(f"max_force_ratio = {report['max_force_ratio']:.3g} >= bed.max_force_ratio = {bed.max_force_ratio:g} "
-                   f"(particle {report['max_force_particle']})")
-    if report["check_kinetic_max"] >= report["check_kinetic_limit"]:
-        out.append(f"kinetic energy {report['check_kinetic_max']:.3g} J during the undamped check >= "
-                   f"{report['check_kinetic_limit']:.3g} J")
-    if report["check_top_move"] >= MAX_TOP_MOVE:
-        out.append(f"bed top moved {report['check_top_move']:.3g} m during the undamped check >= {MAX_TOP_MOVE:g} m")
-    if not report["quiet"] or report["max_force_ratio"] >= bed.max_force_ratio:      # the last three: rest
+    restless = []
+    if not report["max_force_ratio"] < bed.max_force_ratio:
+        restless.append(f"max_force_ratio = {report['max_force_ratio']:.3g} >= bed.max_force_ratio = "
+                        f"{bed.max_force_ratio:g} (particle {report['max_force_particle']})")
+    if not report["check_kinetic_max"] < report["check_kinetic_limit"]:
+        restless.append(f"kinetic energy {report['check_kinetic_max']:.3g} J during the undamped check >= "
+                        f"{report['check_kinetic_limit']:.3g} J")
+    if not report["check_top_move"] < MAX_TOP_MOVE:
+        restless.append(f"bed top moved {report['check_top_move']:.3g} m during the undamped check >= "
+                        f"{MAX_TOP_MOVE:g} m")
+    if restless:
         tries = report["phases"]["relax"]["tries"]
-        out[-1] += (f" (not at rest after {tries} relaxation{'s' if tries > 1 else ''} of "
-                    f"bed.settle_relax_time = {bed.settle_relax_time:g} s; raise it or bed.settle_relax_tries)")
+        restless[-1] += (f" (not at rest after {tries} relaxation{'s' if tries > 1 else ''} of "
+                         f"bed.settle_relax_time = {bed.settle_relax_time:g} s; raise it or bed.settle_relax_tries)")
+    out += restless
     after = report["bulk_porosity_after"]
     if after is None:
         out.append("bulk porosity not measurable (bed too small for a bulk region two mean diameters in)")
@@ -742,7 +753,7 @@ def prepare_bed(sim):
 
 
 # ---------------------------------------------------------------------- prepared beds: save and load
-PREPARED_FORMAT = 1
+PREPARED_FORMAT = 2             # 2: prepared with the porosity stops, the drop and repeated relaxation
 
 
 def bed_key(scene):

@@ -181,13 +181,14 @@ def _check_auto_run_length(scene, asm):
         loaded = loaded_preparation(scene)
         max_time = bed.max_settle_time(loaded)
         if loaded:
+            # load + hold, then a hold after the drop (within one more load time), release and every relaxation
             max_time += (bed.settle_load_time + bed.settle_release_time
                          + bed.settle_relax_tries * (bed.settle_relax_time + bed.settle_check_time))
         settle_steps = max_time / dt_auto
         if settle_steps > ENGINE_MAX_STEPS:
-            raise SceneError(f"bed.settle_max_time = {max_time:g} s is {settle_steps:.3g} settling steps "
-                             f"at dt {dt_auto:.3g} s, above the {ENGINE_MAX_STEPS:,} the engine can count; "
-                             f"lower bed.settle_max_time")
+            key = "bed.settle_max_time" if not loaded else "bed.settle_max_time or bed.settle_relax_tries"
+            raise SceneError(f"bed settling may last {max_time:g} s, {settle_steps:.3g} steps at dt {dt_auto:.3g} s, "
+                             f"above the {ENGINE_MAX_STEPS:,} the engine can count; lower {key}")
 
 
 def check_limits_before_building(scene):

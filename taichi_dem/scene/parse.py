@@ -128,12 +128,14 @@ class BedSpec:
     path: str | None = None
     settle: bool | None = None          # None: settle when gravity or adhesion is on
     settle_quiet_speed: float = 1e-3    # m/s, the bed is at rest when no bed particle is faster
-    settle_max_time: float | None = None  # s, longest settling (lattice: 5e-5, warning) or load + loaded hold (random: 1.5 settle_load_time)
+    # s, longest settling (lattice: 5e-5, warning), or for random beds the longest load + loaded hold
+    # (1.5 settle_load_time), before the hold after the drop
+    settle_max_time: float | None = None
     settle_damping: float | None = None # 1/s, drag while settling; default 0.1 / t_R (lattice), 1e5 (random, loaded)
     # loaded preparation of random beds under gravity (run/settle.py)
     prep_surface_energy: float | None = None  # J/m^2, Gamma of the bed material while loaded; None: its own
     settle_gravity_factor: float = 1000.0     # gravity raised this many times while loaded
-    settle_load_time: float = 4e-4            # s, longest loaded time (the load stops at `porosity`)
+    settle_load_time: float = 4e-4            # s, longest loaded time (it stops near `porosity`, no press)
     settle_release_time: float = 1e-5         # s, gravity ramped back to 1 g
     settle_relax_time: float = 1.5e-4         # s, drag ramped to zero at 1 g
     settle_relax_damping: float | None = None # 1/s, drag at the start of relaxation; None: 0.1 / t_R
@@ -504,9 +506,10 @@ def _bed(raw) -> BedSpec | None:
 # How much looser than the target a bed is generated (bed.compaction's default): the loaded
 # preparation stops once the bulk is down to the target, so a start looser than it can remove in
 # bed.settle_load_time leaves the bed too loose, and a start hardly looser has too little to fall.
-# Measured on the 1,000-sphere bed of cases/random_bed_impact.toml (seed 1) with these values: the
-# load reached the target after 0.20 ms (0.44) and 0.24-0.29 ms (0.48, seeds 1-5; 0.50); a 0.40
-# bed hardly compacts (0.0005 in 0.4 ms) and a 0.52 bed not fast enough (to 0.522 in 0.4 ms).
+# Measured on the 1,000-sphere bed of cases/random_bed_impact.toml with these values: the load
+# reached the target after 0.20 ms at 0.44 and 0.24-0.29 ms at 0.48 (seeds 1-5) and 0.50 (seed 1);
+# a 0.40 bed hardly compacts (0.0005 in 0.4 ms), and at 0.52 more than 5 % of the spheres were
+# still falling when the load time was up.
 COMPACTION = ((0.40, 0.010), (0.44, 0.014), (0.48, 0.026), (0.52, 0.045))
 
 

@@ -44,3 +44,15 @@ def test_the_column_reaches_across_a_periodic_side():
     z = drop_heights(positions, [1.0, 1.0], [0], FLOOR, period)
     assert z[0] == pytest.approx(1.0 + math.sqrt(4.0 - 0.25), rel=1e-12)
     assert np.array_equal(drop_heights(positions, [1.0, 1.0], [0], FLOOR), [1.0, 1.0])
+
+
+def test_on_a_sloped_wall_it_stops_where_its_distance_to_the_plane_is_its_radius():
+    # plane through the origin with normal (0, 1, 1)/sqrt(2); centre at y = 1: (y + z)/sqrt(2) = r
+    wall = [((0.0, 0.0, 0.0), (0.0, math.sqrt(0.5), math.sqrt(0.5)))]
+    z = drop_heights([[0.0, 1.0, 10.0]], [1.0], [0], wall)
+    assert z[0] == pytest.approx(math.sqrt(2.0) - 1.0, rel=1e-12)
+
+
+def test_with_nothing_at_all_below_it_stays_where_it_is():
+    z = drop_heights([[0.0, 0.0, 10.0], [0.0, 0.0, 14.0]], [1.0, 1.0], [0])
+    assert z[0] == 10.0

@@ -63,8 +63,8 @@ def test_the_loaded_hold_waits_until_every_sphere_has_landed(prepared):
     _, a, report = prepared
     load, switch = report["phases"]["load"], report["phases"]["switch"]
     assert load["contactless"] > 0
-    assert switch["contactless"] == 0
-    assert switch["time"] > 0.1 * load["time"] + 10 * report["dt"]      # held past the shortest hold
+    assert switch["contactless"] == 0 and switch["ended"] == "landed" and switch["dropped"]["count"] == 0
+    assert switch["time"] > 0.1 * 3e-4 + 10 * report["dt"]      # held past the shortest hold
     assert np.sum(coordination(a["positions"], a["radii"], a["box_min"], a["box_max"]) == 0) == 0
 
 
@@ -74,6 +74,7 @@ def test_the_load_ends_once_the_bulk_is_down_to_the_target(prepared):
     _, a, report = prepared
     load = report["phases"]["load"]
     assert load["ended"] == "porosity" and load["time"] < 3e-4 - 2 * report["dt"]
+    assert load["bulk_porosity"] <= 0.48 + 0.25 * 0.05
     estimate = bulk_porosity(a["positions"], a["radii"], a["box_min"], a["box_max"])
     assert report["bulk_porosity_generated"] > 0.48 + 0.0125
     assert 0.48 - 0.05 <= estimate <= 0.48 + 0.0125 + 1e-3
@@ -89,6 +90,13 @@ def test_a_bed_not_at_rest_is_relaxed_again_then_refused(tmp_path, capsys, taich
     err = capsys.readouterr().err
     assert "not at rest after 2 relaxations of bed.settle_relax_time = 1e-06 s" in err
     assert not (tmp_path / "restless.npz").exists()
+
+
+def test_a_bed_at_rest_after_its_first_relaxation_is_not_relaxed_again(prepared):
+    _, _, report = prepared
+    relax = report["phases"]["relax"]
+    assert relax["tries"] == 1 and len(relax["each"]) == 1
+    assert relax["each"][0]["max_force_ratio"] == report["max_force_ratio"]
 
 
 def test_spheres_still_falling_when_the_hold_is_up_are_dropped_and_land(tmp_path, taichi_runtime):
@@ -158,6 +166,7 @@ def test_a_bed_failing_acceptance_exits_3(tmp_path, capsys, taichi_runtime):
     ("compaction", "0.5", "bed.compaction"),
     ("prep_surface_energy", "-1.0", "bed.prep_surface_energy"),
     ("settle_gravity_factor", "0.5", "bed.settle_gravity_factor"),
+    ("settle_relax_tries", "0", "bed.settle_relax_tries"),
 ])
 def test_bad_preparation_keys_exit_2(tmp_path, capsys, key, value, words):
     scene = tmp_path / "bad.toml"
