@@ -84,7 +84,9 @@ def test_a_bed_not_at_rest_is_relaxed_again_then_refused(tmp_path, capsys, taich
     """Relaxed for 1 us only, the released bed is still moving in every check: it is relaxed and
     checked bed.settle_relax_tries times, then refused with the key to raise."""
     scene = tmp_path / "restless.toml"
-    scene.write_text(SMALL_BED.replace("max_force_ratio = 5.0", "max_force_ratio = 0.1")
+    scene.write_text(SMALL_BED.replace("settle_load_time = 3e-4", "settle_load_time = 1e-5")
+                     .replace("settle_max_time = 6e-4", "settle_max_time = 2e-5")
+                     .replace("max_force_ratio = 5.0", "max_force_ratio = 0.1")
                      + "settle_relax_time = 1e-6\nsettle_relax_tries = 2\n")
     assert _cli("prepare", scene, "--out", tmp_path / "restless.npz", "--quiet") == 3
     err = capsys.readouterr().err
@@ -99,6 +101,7 @@ def test_a_bed_at_rest_after_its_first_relaxation_is_not_relaxed_again(prepared)
     assert relax["each"][0]["max_force_ratio"] == report["max_force_ratio"]
 
 
+@pytest.mark.slow
 def test_spheres_still_falling_when_the_hold_is_up_are_dropped_and_land(tmp_path, taichi_runtime):
     """With the hold cut to its shortest, a few spheres are still falling in voids: each is moved
     straight down its free path and lands; none is left without a contact, none overlaps."""
