@@ -489,8 +489,11 @@ def _bed(raw) -> BedSpec | None:
     if spec.compaction is None:
         spec = dataclasses.replace(spec, compaction=default_compaction(spec.porosity))
     if not -0.2 < spec.compaction < 0.2:
-        raise SceneError(f"bed.compaction = {spec.compaction:g} must lie in (-0.2, 0.2): the bulk porosity the "
-                         f"preparation removes, typically 0.01-0.02")
+        raise SceneError(f"bed.compaction = {spec.compaction:g} must lie in (-0.2, 0.2): how much looser than "
+                         f"bed.porosity the bed is generated, by default 0.010-0.045 (0.026 at 0.48)")
+    if spec.max_contactless_fraction > 1.0:
+        raise SceneError(f"bed.max_contactless_fraction = {spec.max_contactless_fraction:g} is a fraction of the "
+                         f"bed's spheres: give it in [0, 1]")
     if spec.settle_gravity_factor < 1.0:
         raise SceneError(f"bed.settle_gravity_factor = {spec.settle_gravity_factor:g} must be at least 1")
     if spec.settle_max_time is not None and spec.kind == "random" and spec.settle_max_time < spec.settle_load_time:

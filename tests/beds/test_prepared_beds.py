@@ -170,6 +170,7 @@ def test_a_bed_failing_acceptance_exits_3(tmp_path, capsys, taichi_runtime):
     ("prep_surface_energy", "-1.0", "bed.prep_surface_energy"),
     ("settle_gravity_factor", "0.5", "bed.settle_gravity_factor"),
     ("settle_relax_tries", "0", "bed.settle_relax_tries"),
+    ("max_contactless_fraction", "2.0", "bed.max_contactless_fraction"),
 ])
 def test_bad_preparation_keys_exit_2(tmp_path, capsys, key, value, words):
     scene = tmp_path / "bad.toml"
