@@ -411,9 +411,10 @@ class _Preparation:
                 ended = "landed"
                 break
         # The last ones fall straight down at the drag's terminal speed through channels in a bed
-        # locked beside them (sideways speeds ~1e-13 m/s), up to ~50 um more, which would take them
-        # another ~0.5 ms. Their fall is run forward instead: each moved down its free path to its
-        # first touch, as fast as it was falling, then held loaded to land and lock.
+        # locked beside them (with no contact nothing pushes them sideways), up to ~50 um more
+        # (phases.switch.dropped.max_fall), which would take them another ~0.5 ms. Their fall is run
+        # forward instead: each moved down its free path to its first touch, as fast as it was
+        # falling, then held loaded to land and lock.
         dropped = self._drop_falling()
         if dropped["count"]:
             self._run_steps(shortest_hold, bar)
