@@ -344,9 +344,11 @@ class _Preparation:
         gamma_prep = bed.prep_surface_energy
         if self.gamma_impact is not None and gamma_prep is not None:
             self._set_gamma(self._prep_table(gamma_prep))
-        n_load_max = self._steps(bed.settle_load_time)
-        shortest_hold = self._steps(HOLD_FRACTION * bed.settle_load_time)
-        longest_hold = max(shortest_hold, self._steps(bed.max_settle_time(True) - bed.settle_load_time))
+        height = self.asm.bed_height
+        load_time = bed.load_time(height)
+        n_load_max = self._steps(load_time)
+        shortest_hold = self._steps(HOLD_FRACTION * load_time)
+        longest_hold = max(shortest_hold, self._steps(bed.max_settle_time(True, height) - load_time))
         n_relax_check = self._steps(bed.settle_relax_time) + self._steps(bed.settle_check_time)
         total = (n_load_max + SWITCH_STEPS + longest_hold + shortest_hold + self._steps(bed.settle_release_time)
                  + bed.settle_relax_tries * n_relax_check)
@@ -365,7 +367,7 @@ class _Preparation:
         self._set(factor, load_drag)
         to_target = bed.press is None
         load_end_porosity = bed.porosity + LOAD_MARGIN * bed.porosity_tolerance
-        n_load, reached = 0, False
+        n_load, reached, porosity = 0, False, None
         while n_load < n_load_max and not reached:
             n = min(self.chunk, n_load_max - n_load)
             self._run_steps(n, bar)
@@ -374,10 +376,11 @@ class _Preparation:
                 porosity = self._bulk_porosity_now()
                 reached = porosity is not None and porosity <= load_end_porosity
         speeds = np.linalg.norm(self._bed_velocity(), axis=1)
-        self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "gravity_factor": factor,
-                               "damping": load_drag, "surface_energy": gamma_prep,
+        self.phases["load"] = {"steps": n_load, "time": n_load * self.dt, "max_time": load_time,
+                               "gravity_factor": factor, "damping": load_drag, "surface_energy": gamma_prep,
                                "ended": "porosity" if reached else "time",
-                               "bulk_porosity": self._bulk_porosity_now(), "max_speed": float(np.max(speeds)),
+                               "bulk_porosity": porosity if reached else self._bulk_porosity_now(),
+                               "max_speed": float(np.max(speeds)),
                                "bulk_speed": float(np.quantile(speeds, LOAD_QUIET_QUANTILE)),
                                "contactless": self._contactless(), "wall_time_s": time.perf_counter() - t0}
         # 1b. press (still loaded, preparation Gamma)
@@ -438,7 +441,7 @@ class _Preparation:
             kinetic, top_move, ratio = self._check(bar)
             tries[-1].update({"check_kinetic_max": kinetic, "check_top_move": top_move,
                               "max_force_ratio": float(np.max(ratio))})
-            if self._quiet(kinetic, top_move) and np.max(ratio) < bed.max_force_ratio:
+            if not restless(kinetic, self.kinetic_limit(), top_move, float(np.max(ratio)), bed):
                 break
         self.phases["relax"] = {"tries": len(tries), "steps": sum(t["steps"] for t in tries),
                                 "time": sum(t["time"] for t in tries),
@@ -626,9 +629,9 @@ class _Preparation:
             self._run_steps(k, bar)
             done += k
 
-    def _quiet(self, kinetic, top_move):
-        """The undamped check's limits: kinetic energy and the move of the bed top."""
-        return kinetic < QUIET_FRACTION * self.reference_energy() and top_move < MAX_TOP_MOVE
+    def kinetic_limit(self):
+        """J, the undamped check's kinetic energy limit: QUIET_FRACTION of the reference incident's."""
+        return QUIET_FRACTION * self.reference_energy()
 
     def reference_energy(self):
         scene = self.sim.scene
@@ -647,8 +650,9 @@ class _Preparation:
         radii = asm.radius[self.bed_ids]
         generated = generated_acceptance(asm)
         after = acceptance(positions, radii, bed_walls(asm), info["box_min"], info["box_max"], info["periodic"])
-        limit = QUIET_FRACTION * self.reference_energy()
+        limit = self.kinetic_limit()
         worst = int(np.argmax(ratio))
+        unrest = restless(kinetic, limit, top_move, float(ratio[worst]), bed, int(self.bed_ids[worst]))
         report = {
             "method": "loaded",
             "steps": steps, "time": steps * self.dt, "dt": self.dt,
@@ -682,7 +686,7 @@ class _Preparation:
             "check_kinetic_max": kinetic,
             "check_kinetic_limit": limit,
             "check_top_move": top_move,
-            "quiet": bool(self._quiet(kinetic, top_move)),
+            "quiet": "kinetic" not in unrest and "top_move" not in unrest,
             "porosity_target": bed.porosity,
             "bulk_porosity_generated": generated["bulk_porosity"],
             "bulk_porosity_before": generated["bulk_porosity"],
@@ -692,7 +696,7 @@ class _Preparation:
             "top_before": generated["top"], "top_after": after["top"],
             "wall_time_s": wall_time,
         }
-        report["failed"] = failures(report, bed)
+        report["failed"] = failures(report, bed, unrest)
         report["accepted"] = not report["failed"]
         return report
 
@@ -704,27 +708,34 @@ def generated_acceptance(asm):
                       info["periodic"])
 
 
-def failures(report, bed):
-    """What a prepared bed failed, each with its value and its limit (empty: accepted)."""
+def restless(kinetic, kinetic_limit, top_move, force_ratio, bed, particle=None):
+    """Why a bed is not at rest after its undamped check, by check ("max_force_ratio", "kinetic",
+    "top_move"; empty: at rest): the largest net force over weight, kinetic energy and move of the top."""
+    out = {}
+    if not force_ratio < bed.max_force_ratio:
+        which = f" (particle {particle})" if particle is not None else ""
+        out["max_force_ratio"] = (f"max_force_ratio = {force_ratio:.3g} >= bed.max_force_ratio = "
+                                  f"{bed.max_force_ratio:g}{which}")
+    if not kinetic < kinetic_limit:
+        out["kinetic"] = f"kinetic energy {kinetic:.3g} J during the undamped check >= {kinetic_limit:.3g} J"
+    if not top_move < MAX_TOP_MOVE:
+        out["top_move"] = f"bed top moved {top_move:.3g} m during the undamped check >= {MAX_TOP_MOVE:g} m"
+    return out
+
+
+def failures(report, bed, unrest):
+    """What a prepared bed failed, each with its value and its limit (empty: accepted); `unrest`:
+    what `restless` found in its last check."""
     out = []
     if report["contactless_fraction"] > bed.max_contactless_fraction:
         out.append(f"contactless_fraction = {report['contactless_fraction']:.4g} > bed.max_contactless_fraction = "
                    f"{bed.max_contactless_fraction:g} ({report['contactless_count']} spheres)")
-    restless = []
-    if not report["max_force_ratio"] < bed.max_force_ratio:
-        restless.append(f"max_force_ratio = {report['max_force_ratio']:.3g} >= bed.max_force_ratio = "
-                        f"{bed.max_force_ratio:g} (particle {report['max_force_particle']})")
-    if not report["check_kinetic_max"] < report["check_kinetic_limit"]:
-        restless.append(f"kinetic energy {report['check_kinetic_max']:.3g} J during the undamped check >= "
-                        f"{report['check_kinetic_limit']:.3g} J")
-    if not report["check_top_move"] < MAX_TOP_MOVE:
-        restless.append(f"bed top moved {report['check_top_move']:.3g} m during the undamped check >= "
-                        f"{MAX_TOP_MOVE:g} m")
-    if restless:
+    rest = list(unrest.values())
+    if rest:
         tries = report["phases"]["relax"]["tries"]
-        restless[-1] += (f" (not at rest after {tries} relaxation{'s' if tries > 1 else ''} of "
-                         f"bed.settle_relax_time = {bed.settle_relax_time:g} s; raise it or bed.settle_relax_tries)")
-    out += restless
+        rest[-1] += (f" (not at rest after {tries} relaxation{'s' if tries > 1 else ''} of "
+                     f"bed.settle_relax_time = {bed.settle_relax_time:g} s; raise it or bed.settle_relax_tries)")
+    out += rest
     after = report["bulk_porosity_after"]
     if after is None:
         out.append("bulk porosity not measurable (bed too small for a bulk region two mean diameters in)")

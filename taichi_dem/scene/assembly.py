@@ -179,10 +179,16 @@ def _check_auto_run_length(scene, asm):
     bed = scene.bed
     if bed is not None and bed.settle is not False and bed.kind != "file":
         loaded = loaded_preparation(scene)
-        max_time = bed.max_settle_time(loaded)
+        max_time = bed.max_settle_time(loaded, asm.bed_height)
         if loaded:
+            load_time = bed.load_time(asm.bed_height)
+            if bed.settle_max_time is not None and bed.settle_max_time < load_time:
+                given = "" if bed.settle_load_time is not None else \
+                    f" (its default for this bed, {asm.bed_height * 1e3:.3g} mm tall)"
+                raise SceneError(f"bed.settle_max_time = {bed.settle_max_time:g} is below bed.settle_load_time = "
+                                 f"{load_time:g} s{given}; raise it")
             # load + hold, then a hold after the drop (within one more load time), release and every relaxation
-            max_time += (bed.settle_load_time + bed.settle_release_time
+            max_time += (load_time + bed.settle_release_time
                          + bed.settle_relax_tries * (bed.settle_relax_time + bed.settle_check_time))
         settle_steps = max_time / dt_auto
         if settle_steps > ENGINE_MAX_STEPS:
@@ -228,6 +234,13 @@ class Assembly:
     @property
     def n(self):
         return len(self.radius)
+
+    @property
+    def bed_height(self):
+        """m, the bed's top above its container's bottom as built (0 without a bed)."""
+        if self.bed_top is None:
+            return 0.0
+        return self.bed_top - self.bed_info["box_min"][2]
 
 
 def _bed_from_spec(scene: Scene):

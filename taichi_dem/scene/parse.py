@@ -27,6 +27,13 @@ PREP_KEYS = ("prep_surface_energy", "settle_gravity_factor", "settle_load_time",
              "max_contactless_fraction", "min_coordination", "min_surface_coordination", "max_force_ratio",
              "porosity_tolerance", "prepared", "press")
 LOAD_OVERTIME = 1.5              # random beds: load + loaded hold last at most this many settle_load_time
+# settle_load_time's default: LOAD_TIME for a generated bed up to LOAD_HEIGHT tall (the case's 1,000
+# spheres: 0.57-0.60 mm), in proportion to the height above that. The load ends once the top has
+# come down by the compaction, falling at the drag's terminal speed (about 0.1 m/s), so the time it
+# takes grows with the bed's height: the 1,000-sphere beds at 0.48 reached the target after
+# 0.24-0.29 ms, and a 1.25 mm bed (10,000 spheres) still had 12 % of its spheres falling after 0.4 ms.
+LOAD_TIME = 4e-4                 # s
+LOAD_HEIGHT = 0.6e-3             # m
 DISTRIBUTIONS = ("lognormal", "monodisperse")
 # m: sphere sizes the simulator accepts. Outside, the mass (r^3 rho) or the critical times under- or
 # overflow (1e-300 gives a zero mass, 1e300 an infinite one); 1 nm to 10 m covers powders to boulders.
@@ -135,7 +142,7 @@ class BedSpec:
     # loaded preparation of random beds under gravity (run/settle.py)
     prep_surface_energy: float | None = None  # J/m^2, Gamma of the bed material while loaded; None: its own
     settle_gravity_factor: float = 1000.0     # gravity raised this many times while loaded
-    settle_load_time: float = 4e-4            # s, longest loaded time (it stops near `porosity`, no press)
+    settle_load_time: float | None = None     # s, longest load (it stops near `porosity`, no press); None: load_time()
     settle_release_time: float = 1e-5         # s, gravity ramped back to 1 g
     settle_relax_time: float = 1.5e-4         # s, drag ramped to zero at 1 g
     settle_relax_damping: float | None = None # 1/s, drag at the start of relaxation; None: 0.1 / t_R
@@ -150,11 +157,18 @@ class BedSpec:
     prepared: str | None = None               # a prepared bed file of this very bed (sweeps): loaded, not made
     press: PressSpec | None = None            # [bed.press]
 
-    def max_settle_time(self, loaded):
-        """The settle_max_time in force: given, else 1.5 settle_load_time loaded (random beds), 5e-5 s otherwise."""
+    def load_time(self, height):
+        """The settle_load_time in force for a generated bed `height` m tall: given, else LOAD_TIME,
+        in proportion to the height above LOAD_HEIGHT."""
+        if self.settle_load_time is not None:
+            return self.settle_load_time
+        return LOAD_TIME * max(1.0, height / LOAD_HEIGHT)
+
+    def max_settle_time(self, loaded, height=0.0):
+        """The settle_max_time in force: given, else 1.5 load_time(height) loaded (random beds), 5e-5 s otherwise."""
         if self.settle_max_time is not None:
             return self.settle_max_time
-        return LOAD_OVERTIME * self.settle_load_time if loaded else 5e-5
+        return LOAD_OVERTIME * self.load_time(height) if loaded else 5e-5
     floor: bool = True                  # a wall at z = 0 under the bed
     side_walls: bool | None = None      # None: the bed's container walls for random beds
 
@@ -468,7 +482,7 @@ def _bed(raw) -> BedSpec | None:
         side_walls=t.boolean("side_walls", None),
         prep_surface_energy=t.number("prep_surface_energy", None, nonnegative=True),
         settle_gravity_factor=t.number("settle_gravity_factor", 1000.0, positive=True),
-        settle_load_time=t.number("settle_load_time", 4e-4, positive=True),
+        settle_load_time=t.number("settle_load_time", None, positive=True),
         settle_release_time=t.number("settle_release_time", 1e-5, positive=True),
         settle_relax_time=t.number("settle_relax_time", 1.5e-4, positive=True),
         settle_relax_damping=t.number("settle_relax_damping", None, nonnegative=True),
@@ -496,9 +510,6 @@ def _bed(raw) -> BedSpec | None:
                          f"bed's spheres: give it in [0, 1]")
     if spec.settle_gravity_factor < 1.0:
         raise SceneError(f"bed.settle_gravity_factor = {spec.settle_gravity_factor:g} must be at least 1")
-    if spec.settle_max_time is not None and spec.kind == "random" and spec.settle_max_time < spec.settle_load_time:
-        raise SceneError(f"bed.settle_max_time = {spec.settle_max_time:g} is below bed.settle_load_time = "
-                         f"{spec.settle_load_time:g} s; raise it")
     if spec.porosity >= 1.0:
         raise SceneError(f"bed.porosity = {spec.porosity} must be below 1")
     if spec.footprint is not None and min(spec.footprint) <= 0.0:

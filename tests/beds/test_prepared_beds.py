@@ -6,6 +6,7 @@ its scene are relaxed for its size (a 250-sphere bed has a bulk region only ~2 d
 and more of its spheres touch a wall), the measured numbers are checked exactly."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +172,7 @@ def test_a_bed_failing_acceptance_exits_3(tmp_path, capsys, taichi_runtime):
     ("settle_gravity_factor", "0.5", "bed.settle_gravity_factor"),
     ("settle_relax_tries", "0", "bed.settle_relax_tries"),
     ("max_contactless_fraction", "2.0", "bed.max_contactless_fraction"),
+    ("settle_max_time", "1e-4", "bed.settle_max_time"),       # below the bed's settle_load_time = 3e-4
 ])
 def test_bad_preparation_keys_exit_2(tmp_path, capsys, key, value, words):
     scene = tmp_path / "bad.toml"
@@ -179,6 +181,26 @@ def test_bad_preparation_keys_exit_2(tmp_path, capsys, key, value, words):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and words in err[0] \
         and f"{float(value):g}".lstrip("-") in err[0]
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_load_time_defaults_to_4e_4_s_per_0_6_mm_of_bed_above_0_6_mm():
+    from taichi_dem.scene.parse import BedSpec
+
+    bed = BedSpec(kind="random", material="bronze")
+    assert bed.load_time(0.3e-3) == 4e-4 and bed.load_time(0.6e-3) == 4e-4
+    assert math.isclose(bed.load_time(1.5e-3), 1e-3, rel_tol=1e-12)          # 4e-4 s x 1.5 / 0.6
+    assert math.isclose(bed.max_settle_time(True, 1.5e-3), 1.5e-3, rel_tol=1e-12)
+    assert BedSpec(kind="random", material="bronze", settle_load_time=2e-4).load_time(1.5e-3) == 2e-4
+
+
+def test_settle_max_time_below_the_default_load_time_exits_2(tmp_path, capsys):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(SMALL_BED.replace("settle_load_time = 3e-4\n", "").replace("settle_max_time = 6e-4",
+                                                                                 "settle_max_time = 1e-4"))
+    assert _cli("prepare", scene, "--out", tmp_path / "x.npz") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bed.settle_max_time = 0.0001" in err[0] and "0.0004 s (its default" in err[0]
     assert not (tmp_path / "x.npz").exists()
 
 
