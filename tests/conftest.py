@@ -6,6 +6,9 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+# Taichi's IR optimisations off: the same bits, kernels compile faster (engine/runtime.py); the
+# command-line runs the tests start inherit it.
+os.environ.setdefault("TAICHI_DEM_QUICK_COMPILE", "1")
 # One Taichi cache per test worker (pytest-xdist runs two): processes sharing a cache contend for
 # its lock and skip writing it. The controller fixes the root before it starts the workers, which
 # inherit it; subprocesses started by the tests inherit their worker's cache.

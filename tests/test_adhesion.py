@@ -85,7 +85,7 @@ def test_adhesion_alone_is_conservative(taichi_runtime):
     assert inc["final_velocity"][2] == pytest.approx(v, rel=2e-3)
 
 
-@pytest.mark.parametrize("v", [0.3, 1.0])
+@pytest.mark.parametrize("v", [0.3, pytest.param(1.0, marks=pytest.mark.slow)])
 def test_plastic_adhesive_restitution(v, taichi_runtime):
     s = _on_fixed_sphere(v, 0.4e9, 0.1, ("hertz", "plasticity", "adhesion"), n_contact_times=5.0)
     inc = s["tracked"]["incident"]
@@ -93,7 +93,7 @@ def test_plastic_adhesive_restitution(v, taichi_runtime):
     assert inc["final_velocity"][2] / v == pytest.approx(PaperModel(0.4e9, 0.1).restitution(v), rel=1e-2)
 
 
-@pytest.mark.parametrize("surface_energy", [0.4, 0.2])
+@pytest.mark.parametrize("surface_energy", [0.4, pytest.param(0.2, marks=pytest.mark.slow)])
 def test_sticking_threshold(surface_energy, taichi_runtime):
     y = 0.2e9
     v_stick = PaperModel(y, surface_energy).sticking_speed()

@@ -7,6 +7,13 @@ need another precision go through the command line, one process each.
 Taichi prints its banner when it is imported (`[Taichi] version ...`) and when it starts
 (`[Taichi] Starting on arch=...`); callers check their input on the host before calling `init`,
 so that a refusal is the only line printed.
+
+`TAICHI_DEM_QUICK_COMPILE=1` turns off Taichi's own IR optimisations (`advanced_optimization`;
+LLVM still optimises the code it is given). Measured on this project (2-core x86-64): the same
+bits (the golden digests of tests/periodic/test_walled_unchanged.py and every bitwise test pass),
+the same stepping speed within 3 % (1,000-sphere lattice, serial; 97,336 spheres, 2 threads),
+3.9-4.5 s against 6.0-7.1 s to build a three-sphere scene with contact history, and the default
+test run 342 s against 369 s. The tests set it; scenes that run for minutes gain nothing from it.
 """
 
 import contextlib
@@ -58,6 +65,8 @@ def _start(precision, threads, arch):
 
     kwargs = {"arch": getattr(ti, arch), "default_fp": ti.f64 if precision == "f64" else ti.f32,
               "default_ip": ti.i32, "log_level": ti.WARN, "fast_math": False}
+    if os.environ.get("TAICHI_DEM_QUICK_COMPILE") == "1":
+        kwargs["advanced_optimization"] = False
     if threads is not None:
         kwargs["cpu_max_num_threads"] = int(threads)
     ti.init(**kwargs)

@@ -41,7 +41,7 @@ def _assert_no_tunnelling(sim):
     assert np.all(overlap < 0.5 * reduced)                      # nobody passed through a neighbour
 
 
-@pytest.mark.parametrize("speed", [10.0, 20.0])
+@pytest.mark.parametrize("speed", [pytest.param(10.0, marks=pytest.mark.slow), 20.0])
 def test_fast_impact_into_lattice(speed, tmp_path, taichi_runtime):
     from taichi_dem import Simulation
 
