@@ -9,11 +9,10 @@ Taichi prints its banner when it is imported (`[Taichi] version ...`) and when i
 so that a refusal is the only line printed.
 
 `TAICHI_DEM_QUICK_COMPILE=1` turns off Taichi's own IR optimisations (`advanced_optimization`;
-LLVM still optimises the code it is given). Measured on this project (2-core x86-64): the same
-bits (the golden digests of tests/periodic/test_walled_unchanged.py and every bitwise test pass),
-the same stepping speed within 3 % (1,000-sphere lattice, serial; 97,336 spheres, 2 threads),
-3.9-4.5 s against 6.0-7.1 s to build a three-sphere scene with contact history, and the default
-test run 342 s against 369 s. The tests set it; scenes that run for minutes gain nothing from it.
+LLVM still optimises the code it is given): kernels compile faster, and without fast-math nothing
+reorders floating-point arithmetic, so the bits are the same (the golden digests of
+tests/periodic/test_walled_unchanged.py, recorded without it, pass with it). The tests set it;
+a run of minutes gains nothing from it (README, "Quick start").
 """
 
 import contextlib
