@@ -3,6 +3,7 @@
     python benchmarks/bench_engine.py              # both scenes, 1 and 2 threads
     python benchmarks/bench_engine.py --quick      # fewer steps
     python benchmarks/bench_engine.py --effects-table   # cost of each effect on scene (a), 1 thread
+    python benchmarks/bench_engine.py --crossover  # serial (1 thread) against parallel (2) by size
 
 (a) the paper's 10x10x10 lattice of 54 um bronze spheres on a floor, hit by one sphere at
     0.6 m/s, Hertz + gravity + friction, dt = 1e-9 s, 20,000 steps;
@@ -22,10 +23,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def scene_dict(n_side, effects, steps, dt=1e-9):
+def scene_dict(n_side, effects, steps, dt=1e-9, execution="auto"):
     return {
         "simulation": {"dt": dt, "end_time": steps * dt, "integrator": "velocity_verlet",
-                       "effects": effects, "stop_when_decided": False},
+                       "effects": effects, "stop_when_decided": False, "execution": execution},
         "bed": {"kind": "cubic_lattice", "nx": n_side, "ny": n_side, "nz": n_side, "diameter": 54e-6,
                 "material": "bronze", "settle": False},
         "impact": {"speed": 0.6, "diameter": 54e-6, "material": "bronze", "offset": [27e-6, 27e-6],
@@ -43,7 +44,7 @@ def child(args):
     from taichi_dem.run.simulation import Simulation
 
     runtime.init("f64", threads=args.threads)
-    raw = scene_dict(args.side, args.effects.split(","), args.steps)
+    raw = scene_dict(args.side, args.effects.split(","), args.steps, execution=args.execution)
     t0 = time.perf_counter()
     sim = Simulation(scene_from_dict(raw))
     setup = time.perf_counter() - t0
@@ -74,9 +75,10 @@ EFFECT_LISTS = ("hertz", "hertz,gravity", "hertz,gravity,friction", "hertz,gravi
                 "hertz,gravity,tangential_spring,rotation", "hertz,gravity,tangential_spring,rotation,rolling_resistance")
 
 
-def _child_result(side, steps, threads, effects):
+def _child_result(side, steps, threads, effects, execution="auto"):
     out = subprocess.run([sys.executable, __file__, "--child", "--side", str(side), "--steps", str(steps),
-                          "--threads", str(threads), "--effects", effects], capture_output=True, text=True, cwd=ROOT)
+                          "--threads", str(threads), "--effects", effects, "--execution", execution],
+                         capture_output=True, text=True, cwd=ROOT)
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
     if not line:
         raise RuntimeError(out.stderr[-2000:])
@@ -91,6 +93,22 @@ def effects_table(steps):
         print(f"| {effects.replace(',', ', ')} | {best:.3g} |")
 
 
+CROSSOVER_SIDES = (10, 13, 16, 19, 22)        # 1,000 to 10,648 spheres (+ the incident)
+
+
+def crossover(effects, quick):
+    """Particle-steps/s of scene (a)'s lattice at growing sizes, serial on 1 thread against parallel
+    on 2: where the automatic choice (`simulation.execution = "auto"`) should switch."""
+    print(f"effects: {effects}; best of 2")
+    print("| spheres | serial, 1 thread | parallel, 2 threads | parallel / serial |")
+    print("|---|---|---|---|")
+    for side in CROSSOVER_SIDES:
+        steps = max(200, int((2e6 if quick else 2e7) / side ** 3))
+        serial = max(_child_result(side, steps, 1, effects, "serial")["particle_steps_per_s"] for _ in range(2))
+        parallel = max(_child_result(side, steps, 2, effects, "parallel")["particle_steps_per_s"] for _ in range(2))
+        print(f"| {side ** 3 + 1:,} | {serial:.3g} | {parallel:.3g} | {parallel / serial:.2f} |")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
@@ -100,6 +118,9 @@ def main():
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--effects", default="hertz,gravity,friction")
     p.add_argument("--only", choices=("small", "large"), default=None)
+    p.add_argument("--execution", choices=("auto", "serial", "parallel"), default="auto")
+    p.add_argument("--crossover", action="store_true",
+                   help="serial (1 thread) against parallel (2 threads) particle-steps/s by size")
     p.add_argument("--effects-table", action="store_true",
                    help="particle-steps/s of scene (a) for growing effect lists")
     args = p.parse_args()
@@ -108,6 +129,9 @@ def main():
         return
     if args.effects_table:
         effects_table(2000 if args.quick else 20000)
+        return
+    if args.crossover:
+        crossover(args.effects, args.quick)
         return
     cases = [("a: 10x10x10 lattice + incident", 10, 2000 if args.quick else 20000),
              ("b: 46^3 lattice + incident", 46, 50 if args.quick else 500)]

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from .parse import COORDINATE_LIMIT, DIAMETER_RANGE, Scene, WallSpec, loaded_preparation
+from .parse import COORDINATE_LIMIT, DIAMETER_RANGE, LOAD_OVERTIME, Scene, WallSpec, loaded_preparation
 from .periodic import LateralPeriod, near_pairs
 
 PLATE_MATERIAL = "press plate"   # the [bed.press] plate: the bed's (or press.material's) elasticity, no adhesion or friction
@@ -185,8 +185,9 @@ def _check_auto_run_length(scene, asm):
             if bed.settle_max_time is not None and bed.settle_max_time < load_time:
                 given = "" if bed.settle_load_time is not None else \
                     f" (its default for this bed, {asm.bed_height * 1e3:.3g} mm tall)"
-                raise SceneError(f"bed.settle_max_time = {bed.settle_max_time:g} is below bed.settle_load_time = "
-                                 f"{load_time:g} s{given}; raise it")
+                raise SceneError(f"bed.settle_max_time = {bed.settle_max_time:g} s is below bed.settle_load_time = "
+                                 f"{load_time:.3g} s{given}; raise bed.settle_max_time to at least that (it defaults "
+                                 f"to {LOAD_OVERTIME:g} x the load time, {LOAD_OVERTIME * load_time:.3g} s)")
             # load + hold, then a hold after the drop (within one more load time), release and every relaxation
             max_time += (load_time + bed.settle_release_time
                          + bed.settle_relax_tries * (bed.settle_relax_time + bed.settle_check_time))

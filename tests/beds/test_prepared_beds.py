@@ -200,7 +200,8 @@ def test_settle_max_time_below_the_default_load_time_exits_2(tmp_path, capsys):
                                                                                  "settle_max_time = 1e-4"))
     assert _cli("prepare", scene, "--out", tmp_path / "x.npz") == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "bed.settle_max_time = 0.0001" in err[0] and "0.0004 s (its default" in err[0]
+    assert len(err) == 1 and "bed.settle_max_time = 0.0001 s" in err[0] and "0.0004 s (its default" in err[0] \
+        and "0.0006 s" in err[0]
     assert not (tmp_path / "x.npz").exists()
 
 
