@@ -60,14 +60,16 @@ def _impact(pair, ratio, taichi_runtime):
 
 
 # every ratio of the table; four of them in the default run (each run compiles its own engine)
-@pytest.mark.parametrize("ratio", [0.5, 2.0, 10.0, 100.0] + [pytest.param(r, marks=pytest.mark.slow) for r in (1.0, 5.0, 20.0, 50.0)])
+@pytest.mark.parametrize("ratio", [0.5, 2.0, 10.0, 100.0]
+                         + [pytest.param(r, marks=pytest.mark.slow) for r in (1.0, 5.0, 20.0, 50.0)])
 def test_sphere_wall_restitution(ratio, taichi_runtime):
     e, s = _impact(False, ratio, taichi_runtime)
     assert e == pytest.approx(thornton_e(ratio), rel=1e-2)
     assert abs(s["energy"]["drift"]) < 1e-3         # plastic dissipation accounts for the loss
 
 
-@pytest.mark.parametrize("ratio", [2.0, 50.0] + [pytest.param(r, marks=pytest.mark.slow) for r in (0.5, 10.0, 100.0)])
+@pytest.mark.parametrize("ratio", [2.0, 50.0]
+                         + [pytest.param(r, marks=pytest.mark.slow) for r in (0.5, 10.0, 100.0)])
 def test_free_pair_restitution(ratio, taichi_runtime):
     e, _ = _impact(True, ratio, taichi_runtime)
     assert e == pytest.approx(thornton_e(ratio), rel=1e-2)

@@ -214,7 +214,7 @@ def settle_lattice(sim):
     damping = bed.settle_damping or SETTLE_DAMPING_RAYLEIGH / sim.t_rayleigh
     engine.dt[None] = settle_dt
     engine.damping[None] = damping
-    max_time = bed.max_settle_time(False)
+    max_time = bed.max_settle_time(False, asm.bed_height)
     max_steps = int(math.ceil(max_time / settle_dt))
     chunk = max(1, min(sim.chunk, max_steps))
     bed_ids = asm.bed_indices

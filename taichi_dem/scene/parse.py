@@ -164,7 +164,7 @@ class BedSpec:
             return self.settle_load_time
         return LOAD_TIME * max(1.0, height / LOAD_HEIGHT)
 
-    def max_settle_time(self, loaded, height=0.0):
+    def max_settle_time(self, loaded, height):
         """The settle_max_time in force: given, else 1.5 load_time(height) loaded (random beds), 5e-5 s otherwise."""
         if self.settle_max_time is not None:
             return self.settle_max_time
