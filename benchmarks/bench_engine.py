@@ -4,6 +4,7 @@
     python benchmarks/bench_engine.py --quick      # fewer steps
     python benchmarks/bench_engine.py --effects-table   # cost of each effect on scene (a), 1 thread
     python benchmarks/bench_engine.py --crossover  # serial (1 thread) against parallel (2) by size
+    python benchmarks/bench_engine.py --rows       # rows cut to their need against the packing bound
 
 (a) the paper's 10x10x10 lattice of 54 um bronze spheres on a floor, hit by one sphere at
     0.6 m/s, Hertz + gravity + friction, dt = 1e-9 s, 20,000 steps;
@@ -23,10 +24,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def scene_dict(n_side, effects, steps, dt=1e-9, execution="auto"):
+def scene_dict(n_side, effects, steps, dt=1e-9, execution="auto", capacity=None):
+    simulation = {"dt": dt, "end_time": steps * dt, "integrator": "velocity_verlet",
+                  "effects": effects, "stop_when_decided": False, "execution": execution}
+    if capacity:
+        simulation["neighbour_capacity"] = capacity
     return {
-        "simulation": {"dt": dt, "end_time": steps * dt, "integrator": "velocity_verlet",
-                       "effects": effects, "stop_when_decided": False, "execution": execution},
+        "simulation": simulation,
         "bed": {"kind": "cubic_lattice", "nx": n_side, "ny": n_side, "nz": n_side, "diameter": 54e-6,
                 "material": "bronze", "settle": False},
         "impact": {"speed": 0.6, "diameter": 54e-6, "material": "bronze", "offset": [27e-6, 27e-6],
@@ -44,7 +48,8 @@ def child(args):
     from taichi_dem.run.simulation import Simulation
 
     runtime.init("f64", threads=args.threads)
-    raw = scene_dict(args.side, args.effects.split(","), args.steps, execution=args.execution)
+    raw = scene_dict(args.side, args.effects.split(","), args.steps, execution=args.execution,
+                     capacity=args.capacity)
     t0 = time.perf_counter()
     sim = Simulation(scene_from_dict(raw))
     setup = time.perf_counter() - t0
@@ -66,7 +71,8 @@ def child(args):
     result = {"n": sim.assembly.n, "threads": args.threads, "steps": summary["steps"],
               "step_time_s": summary["step_time_s"], "particle_steps_per_s": summary["particle_steps_per_s"],
               "setup_and_compile_s": setup, "execution": summary["execution"],
-              "neighbour_builds": summary["neighbours"]["builds"], "profile_s_per_call": profile}
+              "neighbour_builds": summary["neighbours"]["builds"], "capacity": summary["neighbours"]["capacity"],
+              "profile_s_per_call": profile}
     print("RESULT " + json.dumps(result))
 
 
@@ -75,9 +81,10 @@ EFFECT_LISTS = ("hertz", "hertz,gravity", "hertz,gravity,friction", "hertz,gravi
                 "hertz,gravity,tangential_spring,rotation", "hertz,gravity,tangential_spring,rotation,rolling_resistance")
 
 
-def _child_result(side, steps, threads, effects, execution="auto"):
+def _child_result(side, steps, threads, effects, execution="auto", capacity=0):
     out = subprocess.run([sys.executable, __file__, "--child", "--side", str(side), "--steps", str(steps),
-                          "--threads", str(threads), "--effects", effects, "--execution", execution],
+                          "--threads", str(threads), "--effects", effects, "--execution", execution,
+                          "--capacity", str(capacity)],
                          capture_output=True, text=True, cwd=ROOT)
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
     if not line:
@@ -109,6 +116,29 @@ def crossover(effects, quick):
         print(f"| {side ** 3 + 1:,} | {serial:.3g} | {parallel:.3g} | {parallel / serial:.2f} |")
 
 
+CASE_EFFECTS = "hertz,gravity,plasticity,adhesion,rotation,tangential_spring,rolling_resistance,twisting_resistance"
+
+
+def rows(quick):
+    """Particle-steps/s with the rows' default length (the longest first row, x1.25 + 2) against
+    rows as long as the packing bound (31 here), with the random-bed case's effects, whose
+    per-contact records and history take a row's full length."""
+    from taichi_dem.engine.grid_layout import capacity_bound
+
+    bound = capacity_bound([27e-6] * 1001, 13.5e-6)     # scene (a): 54 um spheres, skin half a radius
+    print(f"effects: {CASE_EFFECTS}; best of 2")
+    print(f"| spheres | mode | rows of {bound} | default rows | default / {bound} |")
+    print("|---|---|---|---|---|")
+    for side in (10, 22):
+        steps = max(200, int((2e6 if quick else 2e7) / side ** 3))
+        for execution, threads in (("serial", 1), ("parallel", 2)):
+            runs = {cap: max((_child_result(side, steps, threads, CASE_EFFECTS, execution, cap) for _ in range(2)),
+                             key=lambda r: r["particle_steps_per_s"]) for cap in (bound, 0)}
+            long_, short = runs[bound]["particle_steps_per_s"], runs[0]["particle_steps_per_s"]
+            print(f"| {side ** 3 + 1:,} | {execution}, {threads} thread(s) | {long_:.3g} | {short:.3g} "
+                  f"(rows of {runs[0]['capacity']}) | {short / long_:.2f} |")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
@@ -121,6 +151,9 @@ def main():
     p.add_argument("--execution", choices=("auto", "serial", "parallel"), default="auto")
     p.add_argument("--crossover", action="store_true",
                    help="serial (1 thread) against parallel (2 threads) particle-steps/s by size")
+    p.add_argument("--capacity", type=int, default=0, help="neighbour rows' first length (0: the default)")
+    p.add_argument("--rows", action="store_true",
+                   help="the rows' default length against the packing bound, with the random-bed case's effects")
     p.add_argument("--effects-table", action="store_true",
                    help="particle-steps/s of scene (a) for growing effect lists")
     args = p.parse_args()
@@ -132,6 +165,9 @@ def main():
         return
     if args.crossover:
         crossover(args.effects, args.quick)
+        return
+    if args.rows:
+        rows(args.quick)
         return
     cases = [("a: 10x10x10 lattice + incident", 10, 2000 if args.quick else 20000),
              ("b: 46^3 lattice + incident", 46, 50 if args.quick else 500)]

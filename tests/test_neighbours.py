@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from builders import scene, sphere
+from taichi_dem.engine.grid_layout import capacity_bound
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -27,8 +28,15 @@ def test_neighbour_rows_equal_brute_force(seed, taichi_runtime):
     nl = sim.engine.neighbours
     pos = sim.engine.state.position.to_numpy()
     rad = sim.engine.state.radius.to_numpy()
-    assert nl.pairs() == nl.brute_force_pairs(pos, rad)
+    pairs = nl.brute_force_pairs(pos, rad)
+    assert nl.pairs() == pairs
     assert len(nl.pairs()) > 0
+    # the rows start as long as the longest brute-force row needs, with a little room, far below
+    # the bound for the densest packing of the smallest spheres around the largest
+    longest = max(np.bincount([i for i, _ in pairs]))
+    capacity = sim.engine.cfg.capacity
+    assert longest <= capacity <= 2 * longest < capacity_bound(rad, sim.engine.cfg.skin)
+    assert int(nl.needed_capacity[None]) == longest
 
 
 def test_rebuild_keeps_lists_exact_after_motion(taichi_runtime):

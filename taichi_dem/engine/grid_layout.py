@@ -8,9 +8,11 @@ import math
 
 import numpy as np
 
-from ..scene.periodic import MIN_PERIOD_CELLS
+from ..scene.periodic import MIN_PERIOD_CELLS, near_pairs
 
 MAX_CELLS_PER_PARTICLE = 8   # coarsen the grid rather than allocate many empty cells
+ROW_MARGIN = 1.25            # rows start this much longer than the longest row at the start,
+ROW_SPARE = 2                # plus this many slots
 
 
 def grid_geometry(position, radius, skin, walls=(), period=None):
@@ -46,3 +48,35 @@ def capacity_bound(radius, skin):
     reach = r_max + 2.0 * r_min + skin
     bound = 0.74 * (reach ** 3 - r_max ** 3) / r_min ** 3
     return int(min(len(radius) - 1, max(8, math.ceil(bound)))) if len(radius) > 1 else 1
+
+
+def row_capacity(position, radius, skin, period=None):
+    """The rows' first length: the longest row the first build makes (partners j with
+    |x_i - x_j| < r_i + r_j + skin, by the minimum image with periodic sides), ROW_MARGIN longer
+    plus ROW_SPARE, at most `capacity_bound`.
+
+    The bound fits the densest packing of the smallest spheres around the largest: 31 slots for
+    a monodisperse lattice whose rows hold 6, 60-70 for the random beds' size spread whose rows
+    hold 15-20. The per-contact records and history take a row's length in memory whether it is
+    used or not, and at 10,000 spheres with rotation, springs and plasticity those arrays no longer
+    fit the caches: rows cut to their need stepped 1.3-1.8x faster there (README, "Benchmarks").
+    A row that outgrows its length grows (Engine.grown); the results are the same bit for bit."""
+    bound = capacity_bound(radius, skin)
+    n = len(radius)
+    if n < 2:
+        return bound
+    position = np.asarray(position, dtype=float).reshape(-1, 3)
+    radius = np.asarray(radius, dtype=float)
+    i, j, delta = near_pairs(position, 2.0 * float(radius.max()) + skin, period)
+    within = np.einsum("ij,ij->i", delta, delta) < (radius[i] + radius[j] + skin) ** 2
+    rows = np.bincount(np.concatenate([i[within], j[within]]), minlength=n)
+    longest = int(rows.max()) if len(rows) else 0
+    return int(min(bound, math.ceil(ROW_MARGIN * longest) + ROW_SPARE))
+
+
+def skin_and_capacity(simulation, position, radius, period=None):
+    """A run's neighbour skin (m: simulation.skin, default half the smallest radius) and its rows'
+    first length (simulation.neighbour_capacity, else row_capacity)."""
+    skin = simulation.skin if simulation.skin is not None else 0.5 * float(np.min(radius))
+    capacity = simulation.neighbour_capacity or row_capacity(position, radius, skin, period)
+    return skin, capacity

@@ -336,9 +336,9 @@ def load_for_resume(path):
     """(arrays, meta, scene) of a checkpoint to resume, checked against the scene it stores.
 
     Builds the scene's particle arrays on the host (no Taichi) to know what the engine will
-    allocate; the neighbour-row length follows the run's rule (simulation.neighbour_capacity, else
-    the bound from the sizes with the default skin of half the smallest radius)."""
-    from ..engine.grid_layout import capacity_bound
+    allocate; the neighbour-row length follows the run's rule (grid_layout.skin_and_capacity)."""
+    from ..engine.grid_layout import skin_and_capacity
+    from ..scene.periodic import LateralPeriod
     from ..scene import scene_from_dict
     from ..scene.assembly import assemble
 
@@ -350,8 +350,7 @@ def load_for_resume(path):
         assembly = assemble(scene)
     except SceneError as exc:
         raise SceneError(f"'{where}': the checkpoint's scene is refused: {exc}") from None
-    sim = scene.simulation
-    skin = sim.skin if sim.skin is not None else 0.5 * float(assembly.radius.min())
-    capacity = sim.neighbour_capacity or capacity_bound(assembly.radius, skin)
+    _, capacity = skin_and_capacity(scene.simulation, assembly.position, assembly.radius,
+                                    LateralPeriod.of_bed(assembly.bed_info))
     check_matches(where, arrays, scene, assembly, capacity, meta)
     return arrays, meta, scene

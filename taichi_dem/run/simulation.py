@@ -27,7 +27,7 @@ from ..scene.parse import loaded_preparation
 from ..scene.periodic import LateralPeriod
 from . import settle as settling
 from ..errors import GuardTrip, SceneError
-from ..engine.grid_layout import capacity_bound, grid_geometry
+from ..engine.grid_layout import grid_geometry, skin_and_capacity
 from .ledger import EnergyLedger
 from .outcome import EjectionCounter
 from ..physics.mixing import mix
@@ -64,8 +64,7 @@ class Simulation:
         runtime.init(sim.precision, threads, arch)
         from ..engine.engine import Engine, EngineConfig
 
-        skin = sim.skin if sim.skin is not None else 0.5 * float(asm.radius.min())
-        capacity = sim.neighbour_capacity or capacity_bound(asm.radius, skin)
+        skin, capacity = skin_and_capacity(sim, asm.position, asm.radius, self.period)
         if resume is not None:
             capacity = resume[0]["neighbours.partner"].shape[1]     # the rows may have grown
         cell_size, origin, dims = grid_geometry(asm.position, asm.radius, skin, period=self.period)

@@ -136,9 +136,10 @@ def _known_radii(scene):
 
 
 def scene_slots(scene, radius=None):
-    """Neighbour slots per sphere the run will allocate, for the memory estimate: the scene's capacity,
-    else the engine's rule (engine.grid_layout.capacity_bound, restated here: scene/ imports nothing of
-    the engine) for the sizes given or known before building."""
+    """Neighbour slots per sphere the run may allocate, for the memory estimate: the scene's capacity,
+    else the engine's upper bound (engine.grid_layout.capacity_bound, restated here: scene/ imports
+    nothing of the engine) for the sizes given or known before building. The run's rows start
+    shorter, at the longest row of the first build with some room, and grow only as needed."""
     if scene.simulation.neighbour_capacity is not None:
         return scene.simulation.neighbour_capacity
     radius = _known_radii(scene) if radius is None else radius

@@ -22,7 +22,10 @@ RECORDED = {"serial": "8495e7dc59cfbbdf", "parallel": "b3e7054a8988384a"}
 def digest(execution):
     from taichi_dem import Simulation
 
-    raw = lattice_impact(end_time=1e-6, simulation={"execution": execution}, bed={"settle": False})
+    # rows as long as when the digests were recorded (then the bound, 27 partners here): the digest
+    # hashes whole rows, and the rows' default length has since come down to what they use
+    raw = lattice_impact(end_time=1e-6, simulation={"execution": execution, "neighbour_capacity": 27},
+                         bed={"settle": False})
     sim = Simulation(scene_from_dict(raw))
     sim.run()
     h = hashlib.sha256()
