@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import taichi as ti
+from taichi.lang.matrix import MatrixField
 
 from ..physics.effects import EFFECTS, history_fields
 from .contact_model import ContactModel
@@ -27,6 +28,7 @@ from .guards import NO_TRIP, Guard
 from .integrate import TRIP_CAPACITY, Integrator
 from .interactions import Interactions
 from .neighbours import NeighbourList
+from . import pool
 from .pair_table import PairTable
 from .periodic import PeriodicBox
 from .state import ENERGY_PARTS, ParticleState
@@ -100,6 +102,36 @@ class Engine:
         self.damping = ti.field(real, ())         # 1/s, settling only
         self.step = ti.field(ti.i32, ())          # steps completed
         self.grown_from = []                      # capacities this run outgrew
+        self.owner = lambda: None                 # weak reference to the Simulation using it (engine.pool)
+        self._leaves = None                       # every field, in groups, listed at the first reset
+
+    # ------------------------------------------------------------------ reuse (engine.pool)
+    def reset(self, walls, wall_material, pair_tables):
+        """Back to the start of a new engine for a scene of the same layout: every field zeroed
+        (as Taichi allocates them), the walls and coefficients of the new scene loaded."""
+        if self._leaves is None:
+            # in groups: Taichi warns of a static loop that unrolls more than 32 times
+            leaves = tuple(_leaf_fields(self))
+            self._leaves = tuple(leaves[k:k + 16] for k in range(0, len(leaves), 16))
+        self._zero_fields()
+        self.walls.load(walls, wall_material)
+        self.pairs.load(pair_tables)
+        self.guard.key[None] = NO_TRIP
+        self.grown_from = []
+        self._walls_spec = (walls, wall_material, pair_tables)
+
+    @ti.kernel
+    def _zero_fields(self):
+        # exact +0 of the field's type (x * 0 would keep a NaN, and give -0.0 for a negative x)
+        for group in ti.static(self._leaves):
+            for f in ti.static(group):
+                for I in ti.grouped(f):
+                    if ti.static(not isinstance(f, MatrixField)):
+                        f[I] = 0
+                    elif ti.static(f.ndim == 1):
+                        f[I] = ti.Vector.zero(f.dtype, f.n)
+                    else:
+                        f[I] = ti.Matrix.zero(f.dtype, f.n, f.m)
 
     # ------------------------------------------------------------------ neighbour rebuild
     @ti.func
@@ -251,7 +283,7 @@ class Engine:
         rare, can afford; the partner order and so every result are as with long rows from the start."""
         needed = int(self.neighbours.needed_capacity[None])
         capacity = min(self.n - 1, int(needed * 1.25) + 1) if self.n > 1 else 1
-        new = Engine(replace(self.cfg, capacity=max(capacity, needed)), *self._walls_spec)
+        new = pool.acquire(replace(self.cfg, capacity=max(capacity, needed)), *self._walls_spec, owner=self.owner())
         arrays = self.snapshot()
         arrays["guard.key"] = np.array(NO_TRIP, dtype=np.int64)
         if self.history is not None:
@@ -345,3 +377,33 @@ class Engine:
                 "elastic": sums["elastic"] + sums["tangential_elastic"], "adhesion": sums["adhesion"],
                 "gravity": sums["gravity"], "dissipated_plastic": plastic,
                 "dissipated_friction": friction - sums["tangential_elastic"]}
+
+
+def _leaf_fields(root):
+    """Every scalar and matrix field held by `root` and the engine parts under it (struct fields
+    by member), each once, in attribute order."""
+    from taichi.lang.field import Field
+    from taichi.lang.struct import StructField
+
+    seen, leaves = set(), []
+
+    def add(field):
+        if isinstance(field, StructField):
+            for key in field.keys:
+                add(field.get_member_field(key))
+        elif id(field) not in seen:
+            seen.add(id(field))
+            leaves.append(field)
+
+    def walk(obj, visited):
+        if id(obj) in visited:
+            return
+        visited.add(id(obj))
+        for value in vars(obj).values():
+            if isinstance(value, Field):
+                add(value)
+            elif type(value).__module__.startswith("taichi_dem.engine"):
+                walk(value, visited)
+
+    walk(root, set())
+    return leaves

@@ -16,6 +16,10 @@ class PairTable:
         # A struct type needs a member: a scene with no contact law keeps a placeholder.
         members = {name: real for name in self.names} or {"unused": real}
         self.table = ti.Struct.field(members, shape=(n_materials, n_materials))
+        self.load(tables)
+
+    def load(self, tables):
+        """The coefficients of `tables`, which name the same coefficients this table was made for."""
         for name, values in tables.items():
             getattr(self.table, name).from_numpy(np.ascontiguousarray(values))
 

@@ -16,6 +16,10 @@ class WallSet:
         self.point = ti.Vector.field(3, real, size)
         self.normal = ti.Vector.field(3, real, size)
         self.material = ti.field(ti.i32, size)
+        self.load(walls, material_index)
+
+    def load(self, walls, material_index):
+        """Geometry and materials of `walls`, as many as this set was made for."""
         if self.n:
             self.point.from_numpy(np.array([w.point for w in walls], dtype=float))
             self.normal.from_numpy(np.array([w.normal for w in walls], dtype=float))

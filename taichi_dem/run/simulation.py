@@ -62,7 +62,8 @@ class Simulation:
         self.dt, self.dt_max = choose_dt(sim.dt, self.t_rayleigh, self.t_contact, sim.allow_unstable)
         self.n_steps = max(int(math.ceil(sim.end_time / self.dt * (1.0 - 1e-12))), 1)
         runtime.init(sim.precision, threads, arch)
-        from ..engine.engine import Engine, EngineConfig
+        from ..engine import pool
+        from ..engine.engine import EngineConfig
 
         skin, capacity = skin_and_capacity(sim, asm.position, asm.radius, self.period)
         if resume is not None:
@@ -80,7 +81,7 @@ class Simulation:
             max_step_displacement=scene.guards.max_step_displacement, n_tracked=len(self.tracked_names),
             track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)),
             period=self.period.period if self.period else (), period_origin=self.period.origin if self.period else ())
-        engine = Engine(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects))
+        engine = pool.acquire(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects), owner=self)
         engine.state.load(asm.position, asm.velocity, asm.radius, asm.mass, asm.fixed, asm.material_index,
                           asm.angular_velocity)
         if self.tracked_names:
