@@ -15,6 +15,8 @@ ENERGY_PARTS = ("kinetic", "rotational", "elastic", "tangential_elastic", "adhes
 class ParticleState:
     def __init__(self, n, real, has_friction=False, has_rotation=False):
         self.n = n
+        self.real = real
+        self.has_rotation = has_rotation
         self.position = ti.Vector.field(3, real, n)            # m
         self.velocity = ti.Vector.field(3, real, n)            # m/s
         self.force = ti.Vector.field(3, real, n)               # N, sum of all forces at the last evaluation
@@ -43,20 +45,36 @@ class ParticleState:
         self.energy = ti.Vector.field(len(ENERGY_PARTS), real, n)
 
     def load(self, position, velocity, radius, mass, fixed, material, angular_velocity=None):
-        self.position.from_numpy(np.ascontiguousarray(position))
-        self.position_initial.from_numpy(np.ascontiguousarray(position))
-        self.velocity.from_numpy(np.ascontiguousarray(velocity))
-        self.radius.from_numpy(np.ascontiguousarray(radius))
-        self.mass.from_numpy(np.ascontiguousarray(mass))
-        inverse = np.where(fixed, 0.0, 1.0 / mass)
-        self.inverse_mass.from_numpy(np.ascontiguousarray(inverse))
-        if hasattr(self, "inverse_inertia"):
-            self.inverse_inertia.from_numpy(np.ascontiguousarray(2.5 * inverse / radius ** 2))   # I = 2/5 m r^2
-            if angular_velocity is not None:
-                self.angular_velocity.from_numpy(np.ascontiguousarray(angular_velocity))
-        self.material.from_numpy(np.ascontiguousarray(material, dtype=np.int32))
-        self.first_contact_step.fill(-1)
-        self.last_contact_end_step.fill(-1)
+        """The particles' start, in one kernel: Taichi compiles a copy kernel for each field that
+        takes `from_numpy`, about 0.07 s each, which for the nine fields here took longer than this."""
+        real = np.float32 if self.real == ti.f32 else np.float64
+        inverse = np.where(fixed, 0.0, 1.0 / np.asarray(mass, dtype=float))
+        inverse_inertia = 2.5 * inverse / np.asarray(radius, dtype=float) ** 2      # I = 2/5 m r^2
+        spin = np.zeros((self.n, 3)) if angular_velocity is None else angular_velocity
+        as_real = [np.ascontiguousarray(a, dtype=real)
+                   for a in (position, velocity, radius, mass, inverse, inverse_inertia, spin)]
+        self._load(*as_real, np.ascontiguousarray(material, dtype=np.int32), angular_velocity is not None)
+
+    @ti.kernel
+    def _load(self, position: ti.types.ndarray(), velocity: ti.types.ndarray(), radius: ti.types.ndarray(),
+              mass: ti.types.ndarray(), inverse_mass: ti.types.ndarray(), inverse_inertia: ti.types.ndarray(),
+              angular_velocity: ti.types.ndarray(), material: ti.types.ndarray(), with_spin: ti.i32):
+        for i in range(self.n):
+            x = ti.Vector([position[i, 0], position[i, 1], position[i, 2]])
+            self.position[i] = x
+            self.position_initial[i] = x
+            self.velocity[i] = ti.Vector([velocity[i, 0], velocity[i, 1], velocity[i, 2]])
+            self.radius[i] = radius[i]
+            self.mass[i] = mass[i]
+            self.inverse_mass[i] = inverse_mass[i]
+            self.material[i] = material[i]
+            self.first_contact_step[i] = -1
+            self.last_contact_end_step[i] = -1
+            if ti.static(self.has_rotation):
+                self.inverse_inertia[i] = inverse_inertia[i]
+                if with_spin:
+                    self.angular_velocity[i] = ti.Vector([angular_velocity[i, 0], angular_velocity[i, 1],
+                                                          angular_velocity[i, 2]])
 
     # fields a checkpoint must carry (friction_force only with a tangential law, rotation's with rotation)
     @property
