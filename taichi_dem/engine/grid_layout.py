@@ -56,10 +56,11 @@ def row_capacity(position, radius, skin, period=None):
     plus ROW_SPARE, at most `capacity_bound`.
 
     The bound fits the densest packing of the smallest spheres around the largest: 31 slots for
-    a monodisperse lattice whose rows hold 6, 60-70 for the random beds' size spread whose rows
-    hold 15-20. The per-contact records and history take a row's length in memory whether it is
+    a monodisperse lattice whose rows hold 6, 70 for the 1,000-sphere bed of
+    cases/random_bed_impact.toml, whose longest row at the start holds 12 (17 slots by this rule). The per-contact records and history take a row's length in memory whether it is
     used or not, and at 10,000 spheres with rotation, springs and plasticity those arrays no longer
-    fit the caches: rows cut to their need stepped 1.3-1.8x faster there (README, "Benchmarks").
+    fit the caches: rows cut to their need stepped about 1.3x faster there (`bench_engine.py
+    --rows`), and the 10,000-sphere bed prepared in 1,557 s instead of 2,118 (README, "Benchmarks").
     A row that outgrows its length grows (Engine.grown); the results are the same bit for bit."""
     bound = capacity_bound(radius, skin)
     n = len(radius)
