@@ -279,8 +279,8 @@ class Engine:
         """A new engine with rows long enough for the last build, holding this engine's state
         as it was just before that build; `finish_step` then completes the interrupted step.
 
-        Kernels compile anew for the new fields (about a second), which an overflow, being
-        rare, can afford; the partner order and so every result are as with long rows from the start."""
+        Kernels compile anew for the new fields (seconds; not for a free engine of that length in
+        the pool), which an overflow, being rare, can afford; the partner order and so every result are as with long rows from the start."""
         needed = int(self.neighbours.needed_capacity[None])
         capacity = min(self.n - 1, int(needed * 1.25) + 1) if self.n > 1 else 1
         new = pool.acquire(replace(self.cfg, capacity=max(capacity, needed)), *self._walls_spec, owner=self.owner())

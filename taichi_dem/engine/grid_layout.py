@@ -57,9 +57,10 @@ def row_capacity(position, radius, skin, period=None):
 
     The bound fits the densest packing of the smallest spheres around the largest: 31 slots for
     a monodisperse lattice whose rows hold 6, 70 for the 1,000-sphere bed of
-    cases/random_bed_impact.toml, whose longest row at the start holds 12 (17 slots by this rule). The per-contact records and history take a row's length in memory whether it is
-    used or not, and at 10,000 spheres with rotation, springs and plasticity those arrays no longer
-    fit the caches: rows cut to their need stepped about 1.3x faster there (`bench_engine.py
+    cases/random_bed_impact.toml, whose longest row at the start holds 12 (17 slots by this rule).
+    The per-contact records and history take a row's length in memory whether it is used or not,
+    and at 10,000 spheres with rotation, springs and plasticity those arrays no longer fit the
+    caches: rows cut to their need stepped about 1.3x faster there (`bench_engine.py
     --rows`), and the 10,000-sphere bed prepared in 1,557 s instead of 2,118 (README, "Benchmarks").
     A row that outgrows its length grows (Engine.grown); the results are the same bit for bit."""
     bound = capacity_bound(radius, skin)
@@ -75,9 +76,10 @@ def row_capacity(position, radius, skin, period=None):
     return int(min(bound, math.ceil(ROW_MARGIN * longest) + ROW_SPARE))
 
 
-def skin_and_capacity(simulation, position, radius, period=None):
+def skin_and_capacity(simulation, position, radius, period=None, rows=None):
     """A run's neighbour skin (m: simulation.skin, default half the smallest radius) and its rows'
-    first length (simulation.neighbour_capacity, else row_capacity)."""
+    first length: `rows` when already known (a checkpoint's, which may have grown), else
+    simulation.neighbour_capacity, else row_capacity."""
     skin = simulation.skin if simulation.skin is not None else 0.5 * float(np.min(radius))
-    capacity = simulation.neighbour_capacity or row_capacity(position, radius, skin, period)
+    capacity = rows or simulation.neighbour_capacity or row_capacity(position, radius, skin, period)
     return skin, capacity

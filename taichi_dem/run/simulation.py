@@ -65,9 +65,8 @@ class Simulation:
         from ..engine import pool
         from ..engine.engine import EngineConfig
 
-        skin, capacity = skin_and_capacity(sim, asm.position, asm.radius, self.period)
-        if resume is not None:
-            capacity = resume[0]["neighbours.partner"].shape[1]     # the rows may have grown
+        skin, capacity = skin_and_capacity(sim, asm.position, asm.radius, self.period,
+                                           rows=resume[0]["neighbours.partner"].shape[1] if resume else None)
         cell_size, origin, dims = grid_geometry(asm.position, asm.radius, skin, period=self.period)
         serial = sim.execution == "serial" or (sim.execution == "auto" and asm.n < SERIAL_BELOW)
         self.tracked_names = list(asm.names)
