@@ -11,7 +11,7 @@ from builders import BRONZE, e_star, floor, scene, sphere, sphere_mass
 D = 55e-6
 R = D / 2
 G = 1000 * 9.81                 # m/s^2: a strong gravity keeps the runs short
-TANGENTIAL = ("friction", "tangential_spring")
+TANGENTIAL = ("friction", "tangential_spring", "tangential_spring_rescaled")
 
 
 def _ball_on_floor(tangential, v0, end_time, material=None, extra=(), vz=0.0, z=R, gravity=G):

@@ -62,6 +62,13 @@ class Effect:
 
 EFFECTIVE_MODULUS = Coefficient("effective_modulus", "effective_modulus", ("youngs_modulus", "poisson_ratio"), "Pa")
 
+# The two tangential springs share their coefficients and their displacement history.
+SPRING_COEFFICIENTS = (
+    Coefficient("shear_modulus", "effective_shear_modulus", ("youngs_modulus", "poisson_ratio"), "Pa"),
+    Coefficient("friction", "min", ("friction",), "-"))
+SPRING_DISPLACEMENT = HistoryField("tangential_displacement", "m", "elastic tangential displacement xi, kept on the "
+                                   "tangent plane; F_t = -k_t xi, rescaled on slip", vector=True)
+
 EFFECTS = {
     "gravity": Effect(
         "gravity", "body", "gravity:Gravity", ("density",), energy=("gravity",),
@@ -92,13 +99,18 @@ EFFECTS = {
         summary="angular velocity, I = 2/5 m r^2, torques of the tangential forces and the rolling and twisting couples; contact-point velocity"),
     "tangential_spring": Effect(
         "tangential_spring", "tangential", "tangential_spring:MindlinSpring", ("friction",),
-        coefficients=(Coefficient("shear_modulus", "effective_shear_modulus", ("youngs_modulus", "poisson_ratio"),
-                                  "Pa"),
-                      Coefficient("friction", "min", ("friction",), "-")),
-        history=(HistoryField("tangential_displacement", "m", "elastic tangential displacement xi, kept on the "
-                              "tangent plane; F_t = -k_t xi, rescaled on slip", vector=True),),
+        coefficients=SPRING_COEFFICIENTS, history=(SPRING_DISPLACEMENT,),
         energy=("elastic", "dissipated_friction"), requires=("hertz",),
         summary="incremental tangential spring k_t = 8 G* a, capped at mu (F_cn + F_adh) (Mindlin 1949, Thornton 2013)"),
+    "tangential_spring_rescaled": Effect(
+        "tangential_spring_rescaled", "tangential", "tangential_spring:RescaledMindlinSpring", ("friction",),
+        coefficients=SPRING_COEFFICIENTS,
+        history=(SPRING_DISPLACEMENT,
+                 HistoryField("tangential_contact_radius", "m", "contact radius a at the last evaluation; xi is "
+                              "scaled by a / a_last whenever a shrinks")),
+        energy=("elastic", "dissipated_friction"), requires=("hertz",),
+        summary="tangential_spring with xi scaled by a / a_last while the contact radius shrinks, so that "
+                "unloading cannot raise k_t xi (LAMMPS tangential mindlin_rescale)"),
     "rolling_resistance": Effect(
         "rolling_resistance", "rolling", "rolling_resistance:ConstantTorque", ("rolling_friction",),
         coefficients=(Coefficient("rolling_friction", "min", ("rolling_friction",), "-"),),

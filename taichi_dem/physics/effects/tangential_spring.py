@@ -12,6 +12,18 @@ keeping its length, then grows with the tangential velocity of the contact point
 xi is seen from the row's own particle (the partner holds -xi) and resets when the contact
 ends. The spring stores k_t |xi|^2 / 2; the rest of the tangential work is dissipated by slip.
 No tangential damping: a stuck contact keeps oscillating at sqrt(k_t / m_t).
+
+k_t follows the overlap while xi is held, so the stored k_t |xi|^2 / 2 changes with no matching
+normal force: a stuck contact that vibrates in its normal direction trades energy with that
+vibration through the spring alone. With a = a0 (1 + eps sin wt) and xi = xi0 + eta sin(wt + phi)
+the spring gives out pi k0 eps xi0 eta sin(phi) per cycle (k0 = 8 G* a0; to first order in eps and
+eta), which feeds the vibration wherever the two motions keep that phase: in a bed at rest it
+does, contact by contact, and the drag of a preparation has to fight it. The rescaled spring
+(LAMMPS `tangential mindlin_rescale`) scales xi by a / a_last first whenever the contact radius
+shrinks, so that unloading lowers k_t xi as a^2 instead of a: it takes about 2 k0 eps xi0^2 per cycle
+out, more than the gain above while eta < 2 xi0 / pi. On loading both springs are the same. The
+energy the rescaling takes out is not booked as dissipation (`energy.drift` shows it), as the
+plain spring's gain is not booked either.
 """
 
 import taichi as ti
@@ -35,6 +47,15 @@ def tangential_spring_force(displacement, relative_velocity, normal, stiffness, 
     return force, xi
 
 
+@ti.func
+def rescaled_displacement(displacement, contact_radius, last_radius):
+    """xi scaled by a / a_last while the contact radius shrinks, unchanged otherwise."""
+    out = displacement
+    if contact_radius < last_radius:
+        out = displacement * (contact_radius / last_radius)
+    return out
+
+
 class MindlinSpring:
     """Tangential slot: history `tangential_displacement` (vector, m)."""
 
@@ -49,3 +70,17 @@ class MindlinSpring:
     def stored_energy(c, contact_radius, h):
         xi = h.tangential_displacement
         return 4.0 * c.shear_modulus * contact_radius * xi.dot(xi)
+
+
+class RescaledMindlinSpring(MindlinSpring):
+    """Tangential slot: histories `tangential_displacement` (vector, m) and
+    `tangential_contact_radius` (m, a at the last evaluation; 0 on the contact's first)."""
+
+    @ti.func
+    def force(geom, c, normal_load, contact_radius, stopping_inverse_mass, dt, h):
+        displacement = rescaled_displacement(h.tangential_displacement, contact_radius, h.tangential_contact_radius)
+        h.tangential_contact_radius = contact_radius
+        force, h.tangential_displacement = tangential_spring_force(
+            displacement, geom.relative_velocity, geom.normal, 8.0 * c.shear_modulus * contact_radius,
+            c.friction * normal_load, dt)
+        return force, h
