@@ -25,7 +25,7 @@ CYCLES = 2
 def cycle(taichi_runtime):
     import taichi as ti
 
-    from taichi_dem.physics.effects.tangential_spring import rescaled_displacement, tangential_spring_force
+    from taichi_dem.physics.effects.tangential_spring import rescaled_spring_force, tangential_spring_force
 
     last_force = ti.field(ti.f64, ())
 
@@ -44,11 +44,12 @@ def cycle(taichi_runtime):
             a = A0 * (1.0 + eps * ti.sin(omega * (n + 1) * dt))
             stiffness = K0 * a / A0
             velocity = ti.math.vec3(eta * omega * ti.cos(omega * (n + 0.5) * dt + phi), 0.0, 0.0)
-            start = xi
+            force = ti.math.vec3(0.0, 0.0, 0.0)
             if rescale != 0:
-                start = rescaled_displacement(xi, a, a_last)
+                force, xi = rescaled_spring_force(xi, a_last, a, velocity, normal, stiffness, 1e30, dt)
+            else:
+                force, xi = tangential_spring_force(xi, velocity, normal, stiffness, 1e30, dt)
             a_last = a
-            force, xi = tangential_spring_force(start, velocity, normal, stiffness, 1e30, dt)
             work_in -= force.dot(velocity) * dt
             last_force[None] = ti.sqrt(force.dot(force))
         return 0.5 * stiffness * xi.dot(xi) - stored_start - work_in
@@ -68,7 +69,10 @@ def test_plain_spring_gives_out_the_first_order_energy_per_cycle(cycle, phi):
 
 @pytest.mark.parametrize("phi", [math.pi / 2, math.pi / 4, 0.0, -math.pi / 2, math.pi])
 def test_rescaled_spring_takes_energy_out_at_every_phase(cycle, phi):
-    assert cycle(True, phi) < 0.0
+    # eta < xi0 / pi: 2 pi k0 eps xi0 eta sin(phi) - 2 k0 eps xi0^2 per cycle, to first order
+    given_out = cycle(True, phi)
+    assert given_out < 0.0
+    assert given_out < cycle(False, phi) - K0 * EPS * XI0 ** 2 * CYCLES
 
 
 def test_both_springs_are_the_same_while_the_contact_grows(cycle):

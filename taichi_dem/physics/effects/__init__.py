@@ -67,7 +67,8 @@ SPRING_COEFFICIENTS = (
     Coefficient("shear_modulus", "effective_shear_modulus", ("youngs_modulus", "poisson_ratio"), "Pa"),
     Coefficient("friction", "min", ("friction",), "-"))
 SPRING_DISPLACEMENT = HistoryField("tangential_displacement", "m", "elastic tangential displacement xi, kept on the "
-                                   "tangent plane; F_t = -k_t xi, rescaled on slip", vector=True)
+                                   "tangent plane; F_t = -k_t xi, rescaled on slip (and, in the rescaled "
+                                   "spring, on unloading)", vector=True)
 
 EFFECTS = {
     "gravity": Effect(

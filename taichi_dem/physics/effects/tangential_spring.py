@@ -20,10 +20,12 @@ the spring gives out pi k0 eps xi0 eta sin(phi) per cycle (k0 = 8 G* a0; to firs
 eta), which feeds the vibration wherever the two motions keep that phase: in a bed at rest it
 does, contact by contact, and the drag of a preparation has to fight it. The rescaled spring
 (LAMMPS `tangential mindlin_rescale`) scales xi by a / a_last first whenever the contact radius
-shrinks, so that unloading lowers k_t xi as a^2 instead of a: it takes about 2 k0 eps xi0^2 per cycle
-out, more than the gain above while eta < 2 xi0 / pi. On loading both springs are the same. The
-energy the rescaling takes out is not booked as dissipation (`energy.drift` shows it), as the
-plain spring's gain is not booked either.
+shrinks, so that unloading lowers k_t xi as a^2 instead of a: over the same cycle it gives out
+2 pi k0 eps xi0 eta sin(phi) - 2 k0 eps xi0^2, less than zero at every phase while eta < xi0 / pi.
+On loading both springs are the same; as the contact radius goes to 0 (Thornton unloading, the
+touching tolerance) xi goes with it. The ledger books what either spring gives out or takes in
+as friction work (`dissipated_friction` is the tangential work less the stored k_t |xi|^2 / 2),
+so neither shows in `energy.drift`.
 """
 
 import taichi as ti
@@ -72,15 +74,23 @@ class MindlinSpring:
         return 4.0 * c.shear_modulus * contact_radius * xi.dot(xi)
 
 
+@ti.func
+def rescaled_spring_force(displacement, last_radius, contact_radius, relative_velocity, normal, stiffness, limit,
+                          dt):
+    """(force on the first body, updated displacement): `tangential_spring_force` after xi is
+    scaled by a / a_last if the contact radius has shrunk since the last evaluation."""
+    return tangential_spring_force(rescaled_displacement(displacement, contact_radius, last_radius),
+                                   relative_velocity, normal, stiffness, limit, dt)
+
+
 class RescaledMindlinSpring(MindlinSpring):
     """Tangential slot: histories `tangential_displacement` (vector, m) and
     `tangential_contact_radius` (m, a at the last evaluation; 0 on the contact's first)."""
 
     @ti.func
     def force(geom, c, normal_load, contact_radius, stopping_inverse_mass, dt, h):
-        displacement = rescaled_displacement(h.tangential_displacement, contact_radius, h.tangential_contact_radius)
+        force, h.tangential_displacement = rescaled_spring_force(
+            h.tangential_displacement, h.tangential_contact_radius, contact_radius, geom.relative_velocity,
+            geom.normal, 8.0 * c.shear_modulus * contact_radius, c.friction * normal_load, dt)
         h.tangential_contact_radius = contact_radius
-        force, h.tangential_displacement = tangential_spring_force(
-            displacement, geom.relative_velocity, geom.normal, 8.0 * c.shear_modulus * contact_radius,
-            c.friction * normal_load, dt)
         return force, h
