@@ -49,15 +49,6 @@ def tangential_spring_force(displacement, relative_velocity, normal, stiffness, 
     return force, xi
 
 
-@ti.func
-def rescaled_displacement(displacement, contact_radius, last_radius):
-    """xi scaled by a / a_last while the contact radius shrinks, unchanged otherwise."""
-    out = displacement
-    if contact_radius < last_radius:
-        out = displacement * (contact_radius / last_radius)
-    return out
-
-
 class MindlinSpring:
     """Tangential slot: history `tangential_displacement` (vector, m)."""
 
@@ -79,8 +70,10 @@ def rescaled_spring_force(displacement, last_radius, contact_radius, relative_ve
                           dt):
     """(force on the first body, updated displacement): `tangential_spring_force` after xi is
     scaled by a / a_last if the contact radius has shrunk since the last evaluation."""
-    return tangential_spring_force(rescaled_displacement(displacement, contact_radius, last_radius),
-                                   relative_velocity, normal, stiffness, limit, dt)
+    xi = displacement
+    if contact_radius < last_radius:
+        xi = displacement * (contact_radius / last_radius)
+    return tangential_spring_force(xi, relative_velocity, normal, stiffness, limit, dt)
 
 
 class RescaledMindlinSpring(MindlinSpring):
