@@ -4,10 +4,11 @@ Z and surface Z after generation and after the loaded preparation, bulk porosity
 took, for beds at several target porosities.
 
     python benchmarks/bench_prepare.py [--porosity 0.40 0.44 0.48 0.52] [--seed 1 ...] [--n 1000]
-        [--threads 1] [--set bed.key=value ...] [--press OFFSET] [--json OUT.json]
+        [--threads 1] [--set bed.key=value ...] [--press OFFSET] [--dt-fraction F] [--json OUT.json]
 
 --press OFFSET adds [bed.press] with porosity = target + OFFSET (the global porosity under the
-plate) and speed 0.5 m/s, and the table gets the pressed columns.
+plate) and speed 0.5 m/s, and the table gets the pressed columns. --dt-fraction F prepares at
+dt = F t_R instead of the preparation's own PREP_DT_FRACTION (run/settle.py).
 
 Each bed is the one of cases/random_bed_impact.toml with `bed.porosity`, `bed.seed` (and `bed.n`)
 replaced, one row per porosity and seed;
@@ -53,8 +54,12 @@ def main():
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--set", action="append", default=[])
     parser.add_argument("--press", type=float, default=None, metavar="OFFSET")
+    parser.add_argument("--dt-fraction", type=float, default=None, metavar="F")
     parser.add_argument("--json")
     args = parser.parse_args()
+    if args.dt_fraction is not None:
+        from taichi_dem.run import settle
+        settle.PREP_DT_FRACTION = args.dt_fraction
     rows = []
     for porosity in args.porosity:
         for seed in args.seed:
@@ -63,14 +68,14 @@ def main():
             print(f"porosity {porosity}, seed {seed}: done in {r['total_wall_time_s']:.1f} s", file=sys.stderr)
     print(f"{args.n} spheres, log-normal 55 +- 6 um, {platform.machine()}, {os.cpu_count()} cores, "
           f"{args.threads} thread(s); settings: {args.set or 'the case file'}")
-    print("| target | seed | generated bulk | Z gen | surface Z gen | load (us) | dropped | relaxations | "
+    print("| target | seed | dt (ns) | generated bulk | Z gen | surface Z gen | load (us) | dropped | relaxations | "
           "settled bulk | Z | surface Z | contactless | max_force_ratio | KE check (J) | preparation (s) | "
           "total (s) | accepted |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         g, phases = r["generated"], r["phases"]
         failed = "yes" if r["accepted"] else "no: " + "; ".join(f.split(" (")[0] for f in r["failed"])
-        print(f"| {r['porosity']:.2f} | {r['seed']} | {r['bulk_porosity_generated']:.4f} | "
+        print(f"| {r['porosity']:.2f} | {r['seed']} | {r['dt'] * 1e9:.2f} | {r['bulk_porosity_generated']:.4f} | "
               f"{g['coordination_mean']:.2f} | {g['surface_coordination_mean']:.2f} | "
               f"{phases['load']['time'] * 1e6:.0f} | "
               f"{phases['switch']['dropped']['count']} | {phases['relax']['tries']} | "
