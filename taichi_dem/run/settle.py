@@ -12,7 +12,7 @@ Two preparations:
        `bed.settle_damping` (default 1e5 1/s) until the bulk porosity is down to just above
        `bed.porosity`, within `bed.settle_load_time` (all of it with a press), at the preparation surface energy
        `bed.prep_surface_energy` (default: the material's), so that spheres slide into place
-       before the contacts lock (at PREP_DT_FRACTION of t_R, 16x the automatic dt);
+       before the contacts lock (at PREP_DT_FRACTION of t_R, 12x the automatic dt);
     1b. pressed ([bed.press] only): a plate with no adhesion or friction moves down to a global
        porosity or a pressure, holds and goes back, still loaded;
     2. switched: Gamma ramped to the impact value in `SWITCH_STEPS` steps while the raised
@@ -50,16 +50,16 @@ from ..physics.timestep import AUTO_FRACTION
 from .progress import Progress
 
 SETTLE_DAMPING_RAYLEIGH = 0.1   # lattice settling drag: 0.1 / t_R (1/s)
-# preparation dt: 0.8 t_R, with t_R the Rayleigh time of the smallest sphere (t_c is infinite at rest).
+# preparation dt: 0.6 t_R, with t_R the Rayleigh time of the smallest sphere (t_c is infinite at rest).
 # The Rayleigh criterion guards impacts; the preparation has none. Its limits are elsewhere: a sphere
 # landing at the drag's terminal speed (f g / zeta ~ 0.1 m/s) makes a Hertz contact of 0.25-0.35 us,
-# about 11 steps at 0.8 t_R; the stiffest contacts, at the bottom of a bed under 1000 g, vibrate at
-# about 1e7 rad/s, omega dt ~ 0.3 per contact and below 1 with several of them (Verlet is stable
-# below 2); the relaxation drag 0.1 / t_R gives zeta dt = 0.08. Measured on the case's bed (`python
-# benchmarks/bench_prepare.py --porosity 0.48 --dt-fraction F`, README): accepted with Z 3.73-3.79 at
-# every F from 0.2 to 2.4, not at 3.2, where the loaded contacts approach their stability bound.
-# 0.8 keeps a factor 4 from that, and takes a quarter of the steps of 0.2.
-PREP_DT_FRACTION = 0.8
+# about 14-20 steps; the stiffest contacts, at the bottom of a bed under 1000 g, vibrate at about
+# 1e7 rad/s, omega dt ~ 0.2 (Verlet is stable below 2); the relaxation drag 0.1 / t_R gives
+# zeta dt = 0.06. Measured on the case's bed (`python benchmarks/bench_prepare.py --porosity 0.48
+# --dt-fraction F`, README): accepted with Z 3.73-3.79 at every F from 0.2 to 2.4, not at 3.2. On the
+# README's 14 beds all are accepted at 0.6, 13 at 0.8 (the 0.52 bed: max_force_ratio 0.119). 0.6
+# takes a third of the steps of 0.2.
+PREP_DT_FRACTION = 0.6
 SWITCH_STEPS = 10               # steps over which Gamma goes from the preparation to the impact value
 RELAX_DRAG_SPAN = 1e-3          # relaxation drag: from bed.settle_relax_damping down to this fraction of it
 HOLD_FRACTION = 0.1             # shortest loaded hold after the switch, as a fraction of the load time
@@ -773,7 +773,7 @@ PREPARED_FORMAT = 2             # 2: prepared with the porosity stops, the drop 
 
 def bed_key(scene):
     """Hash of everything a prepared bed depends on: the [bed] table (but `prepared`), the
-    materials, the effects, gravity, precision and the preparation's format."""
+    materials, the effects, gravity, precision, the preparation's dt fraction and its format."""
     import dataclasses
     import hashlib
     import json
@@ -783,7 +783,7 @@ def bed_key(scene):
     sim = scene.simulation
     data = {"bed": bed, "materials": {k: dataclasses.asdict(m) for k, m in sorted(scene.materials.items())},
             "effects": sorted(sim.effects), "gravity": list(sim.gravity), "precision": sim.precision,
-            "format": PREPARED_FORMAT}
+            "dt_fraction": PREP_DT_FRACTION, "format": PREPARED_FORMAT}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
