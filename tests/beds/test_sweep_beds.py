@@ -171,3 +171,15 @@ def test_runs_of_a_bed_that_fails_are_failed_without_running(tmp_path, monkeypat
             f"bed not prepared: {log_errors[0][len('error: '):]}; see beds/{key}.log"}
         assert not (out / "runs").exists() or not any((out / "runs").iterdir())
         assert not (out / "beds" / f"{key}.npz").exists()
+
+
+def test_bed_key_follows_the_preparation_dt(tmp_path, monkeypatch):
+    """A bed prepared at another preparation dt is another bed: a sweep must not reuse it."""
+    from taichi_dem.run import settle
+
+    (tmp_path / "scene.toml").write_text(SCENE)
+    scene = load_scene(tmp_path / "scene.toml", [])
+    key = bed_key(scene)
+    assert bed_key(scene) == key
+    monkeypatch.setattr(settle, "PREP_DT_FRACTION", settle.PREP_DT_FRACTION / 2)
+    assert bed_key(scene) != key
