@@ -46,6 +46,13 @@ def prepare(porosity, seed, n, threads, sets, press=None):
     return report
 
 
+def positive(text):
+    value = float(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return value
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--porosity", type=float, nargs="+", default=[0.40, 0.44, 0.48, 0.52])
@@ -54,7 +61,7 @@ def main():
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--set", action="append", default=[])
     parser.add_argument("--press", type=float, default=None, metavar="OFFSET")
-    parser.add_argument("--dt-fraction", type=float, default=None, metavar="F")
+    parser.add_argument("--dt-fraction", type=positive, default=None, metavar="F")
     parser.add_argument("--json")
     args = parser.parse_args()
     if args.dt_fraction is not None:

@@ -54,7 +54,8 @@ SETTLE_DAMPING_RAYLEIGH = 0.1   # lattice settling drag: 0.1 / t_R (1/s)
 # The Rayleigh criterion guards impacts; the preparation has none. Its limits are elsewhere: a sphere
 # landing at the drag's terminal speed (f g / zeta ~ 0.1 m/s) makes a Hertz contact of 0.25-0.35 us,
 # about 14-20 steps; the stiffest contacts, at the bottom of a bed under 1000 g, vibrate at about
-# 1e7 rad/s, omega dt ~ 0.2 (Verlet is stable below 2); the relaxation drag 0.1 / t_R gives
+# 1e7 rad/s, omega dt ~ 0.2, 0.3 for the smallest spheres (Verlet is stable below 2; docs/physics.md
+# sec. 1.2: the measured limit is lower than these estimates give); the relaxation drag 0.1 / t_R gives
 # zeta dt = 0.06. Measured on the case's bed (`python benchmarks/bench_prepare.py --porosity 0.48
 # --dt-fraction F`, README): accepted with Z 3.73-3.79 at every F from 0.2 to 2.4, not at 3.2. On the
 # README's 14 beds all are accepted at 0.6, 13 at 0.8 (the 0.52 bed: max_force_ratio 0.119). 0.6
