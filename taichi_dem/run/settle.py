@@ -19,9 +19,10 @@ Two preparations:
        gravity still holds the contacts closed (a contact that opens by 0.1 nm with zero-range
        adhesion never closes again), then held loaded until every sphere touches something (at
        least `HOLD_FRACTION` of the load time, at most `bed.settle_max_time` less the load time),
-       or until the bulk porosity is `HOLD_MARGIN` of the tolerance below the target; spheres
-       still without a contact are then moved straight down to their first touch and held
-       loaded for `HOLD_FRACTION` of the load time more;
+       or until the bulk porosity is `HOLD_MARGIN` of the tolerance below the target; clusters
+       that nothing holds up (a sphere without a contact, or spheres touching only one another)
+       are then moved straight down, each as one rigid body, to their first touch and held loaded
+       for `HOLD_FRACTION` of the load time more;
     3. released: gravity ramped back to 1 g over `bed.settle_release_time`;
     4. relaxed: the drag lowered geometrically from `bed.settle_relax_damping` to
        `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
@@ -138,32 +139,71 @@ def bulk_porosity(positions, radii, box_min, box_max, periodic=False):
 
 
 def drop_heights(positions, radii, falling, walls=(), period=None):
-    """Centre heights at which the `falling` spheres (indices), each moved straight down, first
-    touch a sphere or a wall below them (lowest first, so that one may land on another that was
-    dropped); the others keep theirs. `walls`: (point, unit normal) pairs, those facing up block;
-    `period` (scene.periodic.LateralPeriod): columns across periodic sides by the minimum image."""
+    """Centre heights at which the `falling` spheres, each moved straight down, first touch a
+    sphere or a wall below them (lowest first, so that one may land on another that was dropped);
+    the others keep theirs. `falling`: sphere indices, or groups of them (sequences) that touch
+    one another and fall as one rigid cluster, down the shortest free path of their members.
+    `walls`: (point, unit normal) pairs, those facing up block; `period`
+    (scene.periodic.LateralPeriod): columns across periodic sides by the minimum image."""
     p = np.array(positions, dtype=float).reshape(-1, 3)
     radii = np.asarray(radii, dtype=float)
-    for i in sorted(falling, key=lambda k: p[k, 2]):
-        delta = p - p[i]
-        if period is not None:
-            delta = period.minimum_image(delta)
-        reach = radii + radii[i]
-        across = delta[:, 0] ** 2 + delta[:, 1] ** 2
-        column = across < reach ** 2
-        column[i] = False
-        # moving down, sphere j is met where the centres are r_i + r_j apart, above j's centre
-        touch = p[i, 2] + delta[column, 2] + np.sqrt(reach[column] ** 2 - across[column])
-        heights = list(touch[touch <= p[i, 2]])
-        for point, normal in walls:
-            n = np.asarray(normal, dtype=float)
-            if n[2] > 1e-12:
-                z = point[2] + (radii[i] - n[0] * (p[i, 0] - point[0]) - n[1] * (p[i, 1] - point[1])) / n[2]
-                if z <= p[i, 2]:
-                    heights.append(z)
-        if heights:
-            p[i, 2] = max(heights)
+    groups = [np.atleast_1d(np.asarray(g, dtype=int)) for g in falling]
+    for group in sorted(groups, key=lambda g: p[g, 2].min()):
+        landing = []
+        for i in group:
+            z = _first_touch(p, radii, i, group, walls, period)
+            if z is not None:
+                landing.append((p[i, 2] - z, i, z))
+        if not landing:
+            continue
+        fall, i, z = min(landing)
+        if len(group) == 1:
+            p[i, 2] = z                      # exactly where it touches
+        else:
+            p[group, 2] -= fall
     return p[:, 2]
+
+
+def _first_touch(p, radii, i, group, walls, period):
+    """Height of sphere i's centre where, moved straight down, it first meets a sphere outside
+    `group` or a wall facing up; None if nothing is below it."""
+    delta = p - p[i]
+    if period is not None:
+        delta = period.minimum_image(delta)
+    reach = radii + radii[i]
+    across = delta[:, 0] ** 2 + delta[:, 1] ** 2
+    column = across < reach ** 2
+    column[group] = False
+    # moving down, sphere j is met where the centres are r_i + r_j apart, above j's centre
+    touch = p[i, 2] + delta[column, 2] + np.sqrt(reach[column] ** 2 - across[column])
+    heights = list(touch[touch <= p[i, 2]])
+    for point, normal in walls:
+        n = np.asarray(normal, dtype=float)
+        if n[2] > 1e-12:
+            z = point[2] + (radii[i] - n[0] * (p[i, 0] - point[0]) - n[1] * (p[i, 1] - point[1])) / n[2]
+            if z <= p[i, 2]:
+                heights.append(z)
+    return max(heights) if heights else None
+
+
+def unsupported_groups(positions, radii, walls=(), period=None):
+    """The clusters of spheres that nothing holds up: connected components of the contact graph
+    (contact_counts) of which no member touches a wall. A sphere without any contact is a cluster
+    of one; two spheres stuck together and falling through a channel are one cluster."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    positions = np.asarray(positions, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    n = len(radii)
+    z, pairs = contact_counts(positions, radii, walls, period)
+    pair_count = np.bincount(pairs.ravel(), minlength=n)
+    on_wall = z > pair_count
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    held = np.zeros(label.max() + 1, dtype=bool)
+    held[label[on_wall]] = True
+    return [np.flatnonzero(label == c) for c in np.flatnonzero(~held)]
 
 
 def _histogram(values):
@@ -308,19 +348,25 @@ class _Preparation:
         return bulk_porosity(p, r, info["box_min"], info["box_max"], info["periodic"])
 
     def _drop_falling(self):
-        """Move every bed sphere without a contact straight down to its first touch (drop_heights:
-        on any particle of the scene or a wall facing up); its count and how far they fell."""
+        """Move every cluster of bed spheres that nothing holds up (unsupported_groups: a sphere
+        without a contact, or spheres touching only one another) straight down, as one rigid
+        body, to its first touch (drop_heights: on any particle of the scene or a wall facing up);
+        how many spheres and clusters, and how far they fell."""
         engine = self.sim.engine
-        falling = self.bed_ids[engine.state.n_contacts.to_numpy()[self.bed_ids] == 0]
-        if len(falling) == 0:
-            return {"count": 0, "max_fall": 0.0, "median_fall": 0.0}
         positions = engine.state.position.to_numpy()
-        z = drop_heights(positions, self.asm.radius, falling, bed_walls(self.asm), self.sim.period)
+        ids = self.bed_ids
+        groups = [ids[g] for g in unsupported_groups(positions[ids], self.asm.radius[ids], bed_walls(self.asm),
+                                                     self.sim.period)]
+        if not groups:
+            return {"count": 0, "clusters": 0, "max_fall": 0.0, "median_fall": 0.0}
+        falling = np.concatenate(groups)
+        z = drop_heights(positions, self.asm.radius, groups, bed_walls(self.asm), self.sim.period)
         fall = positions[falling, 2] - z[falling]
         positions[:, 2] = z
         # the next step's skin check sees the move and rebuilds the neighbour rows
         engine.state.position.from_numpy(positions)
-        return {"count": int(len(falling)), "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
+        return {"count": int(len(falling)), "clusters": int(sum(len(g) > 1 for g in groups)),
+                "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
 
     def _contactless(self):
         return int(np.sum(self.sim.engine.state.n_contacts.to_numpy()[self.bed_ids] == 0))
