@@ -354,13 +354,12 @@ class _Preparation:
         how many spheres and clusters, and how far they fell."""
         engine = self.sim.engine
         positions = engine.state.position.to_numpy()
-        ids = self.bed_ids
-        groups = [ids[g] for g in unsupported_groups(positions[ids], self.asm.radius[ids], bed_walls(self.asm),
-                                                     self.sim.period)]
+        ids, walls = self.bed_ids, bed_walls(self.asm)
+        groups = [ids[g] for g in unsupported_groups(positions[ids], self.asm.radius[ids], walls, self.sim.period)]
         if not groups:
             return {"count": 0, "clusters": 0, "max_fall": 0.0, "median_fall": 0.0}
         falling = np.concatenate(groups)
-        z = drop_heights(positions, self.asm.radius, groups, bed_walls(self.asm), self.sim.period)
+        z = drop_heights(positions, self.asm.radius, groups, walls, self.sim.period)
         fall = positions[falling, 2] - z[falling]
         positions[:, 2] = z
         # the next step's skin check sees the move and rebuilds the neighbour rows
