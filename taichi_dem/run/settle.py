@@ -27,7 +27,8 @@ Two preparations:
     4. relaxed: the drag lowered geometrically from `bed.settle_relax_damping` to
        `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
     5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all; a bed not at rest is
-       relaxed and checked again, `bed.settle_relax_tries` times in all.
+       relaxed and checked again, `bed.settle_relax_tries` times in all, after toppling each
+       cluster that a single contact holds up and that holds a sphere not at rest (topple.py).
   The generated bed starts `bed.compaction` looser than `bed.porosity`, so that loading has that
   much bulk porosity to remove before it stops at the target. `bed.porosity_tolerance` sets where
   the load and the hold stop, besides the acceptance.
@@ -367,6 +368,45 @@ class _Preparation:
         return {"count": int(len(falling)), "clusters": int(sum(len(g) > 1 for g in groups)),
                 "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
 
+    def _topple_restless(self, ratio):
+        """Topple (topple.topple) each cluster that a single contact holds up and that holds a sphere
+        whose net force in the last check was at least bed.max_force_ratio of its weight, and stop
+        it; how many spheres and clusters, and the largest angle turned."""
+        from .topple import bridge_tree, hanging_group, topple
+
+        engine, ids = self.sim.engine, self.bed_ids
+        positions = engine.state.position.to_numpy()
+        walls = bed_walls(self.asm)
+        bed_p, radii, mass = positions[ids], self.asm.radius[ids], self.asm.mass[ids]
+        z, pairs = contact_counts(bed_p, radii, walls, self.sim.period)
+        tree = bridge_tree(pairs, z - np.bincount(pairs.ravel(), minlength=len(ids)), len(ids))
+        groups = {}
+        for k in np.flatnonzero(ratio >= self.bed.max_force_ratio):
+            hanging = hanging_group(tree, k)
+            if hanging is not None:
+                groups[hanging[1]] = hanging
+        moved, angles = [], []
+        up = -self.g / self.g_norm
+        for group, member, supporter in groups.values():
+            turned = topple(bed_p, radii, mass, group, member, supporter, walls, self.sim.period, up)
+            if turned is None:
+                continue
+            bed_p[group], angle = turned
+            moved.append(ids[group])
+            angles.append(angle)
+        if moved:
+            moved = np.concatenate(moved)
+            positions[ids] = bed_p          # wrapped, if periodic, at the rebuild the move sets off
+            engine.state.position.from_numpy(positions)
+            velocity = engine.state.velocity.to_numpy()
+            velocity[moved] = 0.0
+            engine.state.velocity.from_numpy(velocity)
+            if hasattr(engine.state, "angular_velocity"):
+                spin = engine.state.angular_velocity.to_numpy()
+                spin[moved] = 0.0
+                engine.state.angular_velocity.from_numpy(spin)
+        return {"count": int(len(moved)), "clusters": len(angles), "max_angle": float(max(angles, default=0.0))}
+
     def _contactless(self):
         return int(np.sum(self.sim.engine.state.n_contacts.to_numpy()[self.bed_ids] == 0))
 
@@ -484,12 +524,18 @@ class _Preparation:
                                   "wall_time_s": time.perf_counter() - t0}
         # 4-5. relax, then check undamped; a bed not yet at rest (a sphere still rolling off its
         # support, a chain still turning) is relaxed and checked again, bed.settle_relax_tries in all
-        tries = []
-        for _ in range(bed.settle_relax_tries):
+        # relaxed, the clusters that one contact holds up and that are still not at rest are
+        # toppled about it first (topple.py)
+        tries, toppled = [], None
+        for attempt in range(bed.settle_relax_tries):
+            if attempt:
+                toppled = self._topple_restless(ratio)
             tries.append(self._relax(bar, relax_drag))
             kinetic, top_move, ratio = self._check(bar)
             tries[-1].update({"check_kinetic_max": kinetic, "check_top_move": top_move,
                               "max_force_ratio": float(np.max(ratio))})
+            if toppled is not None:
+                tries[-1]["toppled"] = toppled
             if not restless(kinetic, self.kinetic_limit(), top_move, float(np.max(ratio)), bed):
                 break
         self.phases["relax"] = {"tries": len(tries), "steps": sum(t["steps"] for t in tries),
@@ -814,7 +860,7 @@ def prepare_bed(sim):
 
 
 # ---------------------------------------------------------------------- prepared beds: save and load
-PREPARED_FORMAT = 2             # 2: prepared with the porosity stops, the drop and repeated relaxation
+PREPARED_FORMAT = 3             # 3: clusters held by one contact toppled between relaxations
 
 
 def bed_key(scene):
