@@ -16,8 +16,15 @@ from packing.errors import PackingError
 from packing.io import load_bed, save_bed
 from packing.lattice import cubic_lattice
 from packing.metrics import metrics
-from packing.plot import plot_bed
 from packing.random_bed import random_bed, random_bed_count, reachable_porosity_range
+
+
+def __getattr__(name):
+    # matplotlib (0.8 s to import) only for a figure, not for every process that builds a bed
+    if name == "plot_bed":
+        from packing.plot import plot_bed
+        return plot_bed
+    raise AttributeError(f"module 'packing' has no attribute {name!r}")
 
 __all__ = [
     "Bed",
