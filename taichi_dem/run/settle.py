@@ -28,7 +28,8 @@ Two preparations:
        `RELAX_DRAG_SPAN` of it over `bed.settle_relax_time`, then switched off;
     5. checked: `bed.settle_check_time` (>= 5 us) with no drag at all; a bed not at rest is
        relaxed and checked again, `bed.settle_relax_tries` times in all, after toppling each
-       cluster that a single contact holds up and that holds a sphere not at rest (topple.py).
+       cluster of two or more spheres that a single contact holds up and that holds a sphere not
+       at rest (topple.py).
   The generated bed starts `bed.compaction` looser than `bed.porosity`, so that loading has that
   much bulk porosity to remove before it stops at the target. `bed.porosity_tolerance` sets where
   the load and the hold stop, besides the acceptance.
@@ -369,10 +370,10 @@ class _Preparation:
                 "max_fall": float(fall.max()), "median_fall": float(np.median(fall))}
 
     def _topple_restless(self, ratio):
-        """Topple (topple.topple) each cluster that a single contact holds up and that holds a sphere
-        whose net force in the last check was at least bed.max_force_ratio of its weight, and stop
-        it; how many spheres and clusters, and the largest angle turned."""
-        from .topple import bridge_tree, hanging_group, topple
+        """Topple (topple.topple) each cluster of two or more spheres that a single contact holds up
+        and that holds a sphere whose net force in the last check was at least bed.max_force_ratio
+        of its weight, and stop it; how many spheres and clusters, and the largest angle turned."""
+        from .topple import bridge_tree, clusters_to_topple, topple
 
         engine, ids = self.sim.engine, self.bed_ids
         positions = engine.state.position.to_numpy()
@@ -380,14 +381,10 @@ class _Preparation:
         bed_p, radii, mass = positions[ids], self.asm.radius[ids], self.asm.mass[ids]
         z, pairs = contact_counts(bed_p, radii, walls, self.sim.period)
         tree = bridge_tree(pairs, z - np.bincount(pairs.ravel(), minlength=len(ids)), len(ids))
-        groups = {}
-        for k in np.flatnonzero(ratio >= self.bed.max_force_ratio):
-            hanging = hanging_group(tree, k)
-            if hanging is not None:
-                groups[hanging[1]] = hanging
+        groups = clusters_to_topple(tree, np.flatnonzero(ratio >= self.bed.max_force_ratio))
         moved, angles = [], []
         up = -self.g / self.g_norm
-        for group, member, supporter in groups.values():
+        for group, member, supporter in groups:
             turned = topple(bed_p, radii, mass, group, member, supporter, walls, self.sim.period, up)
             if turned is None:
                 continue

@@ -90,6 +90,20 @@ def hanging_group(tree, sphere):
     return np.flatnonzero(inside), int(top), None if parent[top] == ground else int(parent[top])
 
 
+def clusters_to_topple(tree, restless):
+    """The hanging groups (hanging_group) of the `restless` spheres that have two or more members,
+    each once. A single sphere is left out: its weight has no couple about its contact's normal,
+    and under adhesion rolling resistance holds its rolling couple many times over
+    (mu_r R* 2 F_adh >> m g r), so one not at rest is still ringing down, which the next
+    relaxation is for."""
+    groups = {}
+    for sphere in restless:
+        hanging = hanging_group(tree, sphere)
+        if hanging is not None and len(hanging[0]) > 1:
+            groups[hanging[1]] = hanging
+    return list(groups.values())
+
+
 def _rotate(vectors, axis, angle):
     """Rodrigues' rotation of row vectors about the unit `axis`."""
     c, s = np.cos(angle), np.sin(angle)

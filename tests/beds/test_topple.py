@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from taichi_dem.run.topple import bridge_tree, hanging_group, topple
+from taichi_dem.run.topple import bridge_tree, clusters_to_topple, hanging_group, topple
 
 R = 25e-6
 FLOOR = [((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
@@ -32,6 +32,16 @@ def test_hanging_groups_follow_the_bridges():
     assert sorted(members) == [3, 4] and member == 3 and supporter == 2
     assert hanging_group(tree, 3)[0].tolist() == members.tolist()
     assert hanging_group(tree, 1) is None and hanging_group(tree, 7) is None
+
+
+def test_only_clusters_of_two_or_more_are_toppled_each_once():
+    # 0-1-2 on the floor (a triangle: 0 and 1 on it); 3 alone on 2; the chain 4-5 on 2
+    pairs = [(0, 1), (1, 2), (2, 0), (2, 3), (2, 4), (4, 5)]
+    tree = tree_of(pairs, [1, 1, 0, 0, 0, 0])
+    groups = clusters_to_topple(tree, [3, 4, 5, 0])
+    assert len(groups) == 1
+    members, member, supporter = groups[0]
+    assert sorted(members) == [4, 5] and member == 4 and supporter == 2
 
 
 def test_a_cluster_rolls_over_its_supporter_to_its_first_touch():
