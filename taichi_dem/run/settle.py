@@ -377,23 +377,25 @@ class _Preparation:
 
         engine, ids = self.sim.engine, self.bed_ids
         positions = engine.state.position.to_numpy()
-        walls = bed_walls(self.asm)
-        bed_p, radii, mass = positions[ids], self.asm.radius[ids], self.asm.mass[ids]
-        z, pairs = contact_counts(bed_p, radii, walls, self.sim.period)
+        radii, mass, walls = self.asm.radius, self.asm.mass, bed_walls(self.asm)
+        z, pairs = contact_counts(positions[ids], radii[ids], walls, self.sim.period)
         tree = bridge_tree(pairs, z - np.bincount(pairs.ravel(), minlength=len(ids)), len(ids))
         groups = clusters_to_topple(tree, np.flatnonzero(ratio >= self.bed.max_force_ratio))
         moved, angles = [], []
         up = -self.g / self.g_norm
         for group, member, supporter in groups:
-            turned = topple(bed_p, radii, mass, group, member, supporter, walls, self.sim.period, up)
+            # every particle of the scene is an obstacle, as in the drop
+            group, member = ids[group], ids[member]
+            supporter = None if supporter is None else ids[supporter]
+            turned = topple(positions, radii, mass, group, member, supporter, walls, self.sim.period, up)
             if turned is None:
                 continue
-            bed_p[group], angle = turned
-            moved.append(ids[group])
+            positions[group], angle = turned
+            moved.append(group)
             angles.append(angle)
         if moved:
             moved = np.concatenate(moved)
-            positions[ids] = bed_p          # wrapped, if periodic, at the rebuild the move sets off
+            # wrapped, if periodic, at the neighbour rebuild that the move sets off
             engine.state.position.from_numpy(positions)
             velocity = engine.state.velocity.to_numpy()
             velocity[moved] = 0.0
@@ -520,9 +522,9 @@ class _Preparation:
         self.phases["release"] = {"steps": n_release, "time": n_release * self.dt,
                                   "wall_time_s": time.perf_counter() - t0}
         # 4-5. relax, then check undamped; a bed not yet at rest (a sphere still rolling off its
-        # support, a chain still turning) is relaxed and checked again, bed.settle_relax_tries in all
-        # relaxed, the clusters that one contact holds up and that are still not at rest are
-        # toppled about it first (topple.py)
+        # support, a chain still turning) is relaxed and checked again, bed.settle_relax_tries in all;
+        # before it is relaxed again, the clusters that one contact holds up and that are still not
+        # at rest are toppled about it (topple.py)
         tries, toppled = [], None
         for attempt in range(bed.settle_relax_tries):
             if attempt:

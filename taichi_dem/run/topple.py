@@ -5,10 +5,12 @@ contact graph) is held by that contact's rolling and twisting limits alone. Off 
 line its weight has a couple about the normal, which twisting friction over a disc of a = sqrt(R* delta)
 (~140 nm at 1 g) does not hold for a cluster of a few spheres: it turns about the contact, at
 ~3 rad/s after the relaxation drag, and would need ~0.1 s to reach support. A released bed with such
-a cluster does not pass the undamped check however often it is relaxed. Its motion is run forward
-instead, as the drop runs a fall forward: the cluster, as one rigid body, rolls over its supporter
-(turns about the supporter's centre, so the contact keeps its overlap) in the plane of its weight's
-couple until a member touches anything else; then the relaxation starts again.
+a cluster does not pass the undamped check however often it is relaxed. It is moved on instead, as
+the drop moves a fall on: the cluster, as one rigid body, rolls over its supporter (turns about the
+supporter's centre, so the contact keeps its overlap) in the plane of its weight's couple until a
+member touches anything else; then the relaxation starts again. This is a preparation device: the
+roll is not the twist that the contact fails to hold, but both keep the one contact and end at a
+first touch, and the bed is judged by the undamped check alone.
 """
 
 import numpy as np
@@ -84,8 +86,7 @@ def hanging_group(tree, sphere):
         u = parent[u]
     if top is None:
         return None
-    inside = (entry >= entry[top]) & (entry < exit_[top])
-    inside[-1] = False
+    inside = (entry >= entry[top]) & (entry < exit_[top])     # the ground, the root, is never inside
     ground = len(parent) - 1
     return np.flatnonzero(inside), int(top), None if parent[top] == ground else int(parent[top])
 

@@ -58,7 +58,7 @@ def test_a_cluster_rolls_over_its_supporter_to_its_first_touch():
     assert new[1, 1] == 0.0 and new[1, 2] < p[2, 2]                              # in the plane, down
 
 
-def test_a_cluster_standing_on_the_floor_turns_about_its_foot():
+def test_a_cluster_standing_on_the_floor_turns_about_its_foot_s_centre():
     # A on the floor, B on A at 45 degrees: B reaches the floor after pi / 4, at (2R, 0, R)
     p = np.array([[0, 0, R], [R * math.sqrt(2), 0, R + R * math.sqrt(2)]], dtype=float)
     new, angle = topple(p, np.full(2, R), np.ones(2), [0, 1], 0, None, FLOOR)
