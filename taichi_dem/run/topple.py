@@ -3,9 +3,9 @@
 A cluster of spheres stuck together that rests on the bed through one contact (a bridge of the
 contact graph) is held by that contact's rolling and twisting limits alone. Off the contact's normal
 line its weight has a couple about the normal, which twisting friction over a disc of a = sqrt(R* delta)
-(~140 nm at 1 g) does not hold for a cluster of a few spheres: it turns about the contact, at
-~3 rad/s after the relaxation drag, and would need ~0.1 s to reach support. A released bed with such
-a cluster does not pass the undamped check however often it is relaxed. It is moved on instead, as
+(~140 nm at 1 g) need not hold for a cluster of a few spheres. One that it does not hold turns about
+the contact through every relaxation, and a released bed with such a cluster does not pass the
+undamped check however often it is relaxed. It is moved on instead, as
 the drop moves a fall on: the cluster, as one rigid body, rolls over its supporter (turns about the
 supporter's centre, so the contact keeps its overlap) in the plane of its weight's couple until a
 member touches anything else; then the relaxation starts again. This is a preparation device: the
