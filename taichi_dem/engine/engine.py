@@ -32,10 +32,11 @@ from . import pool
 from .pair_table import PairTable
 from .periodic import PeriodicBox
 from .state import ENERGY_PARTS, ParticleState
+from .team import BLOCK as TEAM_BLOCK, Team, team_size
 from .tracks import TrackBuffer
 from .walls import WallSet
 
-ADVANCE, START, FORCES, FINISH = range(4)     # jobs of the serial-mode kernel (`Engine._serial`)
+ADVANCE, START, FORCES, FINISH = range(4)     # jobs of the serial-mode kernel (`Engine._serial_steps`)
 CONTACT_TOLERANCE = {"f64": 1e-9, "f32": 1e-5}   # touching if overlap > -tol R* (lattices touch exactly)
 
 
@@ -98,6 +99,7 @@ class Engine:
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
                                   self.model.has_rotation, self.box)
         self.verlet = cfg.integrator == "velocity_verlet"
+        self.team = Team(cfg.n, team_size(cfg.n) if cfg.serial else 1)
         self.dt = ti.field(real, ())
         self.damping = ti.field(real, ())         # 1/s, settling only
         self.step = ti.field(ti.i32, ())          # steps completed
@@ -163,37 +165,88 @@ class Engine:
     @ti.func
     def _forces_and_kick(self):
         self.interactions.evaluate_forces(self.dt[None], self._eval_step())
-        self.interactions.publish_contacts()
-        self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1)
+        self.interactions.publish_contacts(0, self.n)
+        self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1, 0, self.n)
         self.step[None] += 1
         self.tracks.sample(self.step[None])
 
-    @ti.kernel
-    def _serial(self, job: ti.i32, n_steps: ti.i32):
-        """Every serial-mode job in one kernel: the force code is inlined into each kernel that
-        calls it and costs about half a second of compilation per kernel, so it is compiled once.
+    @ti.func
+    def _serial_steps(self, m, job, n_steps):
+        """Every serial-mode job, run by team member m on its slice of particles: the force code
+        is inlined into each kernel that calls it and costs about half a second of compilation
+        per kernel, so it is compiled once.
 
         ADVANCE: n_steps steps; START: build the rows, then forces at the current step (Verlet
         needs a_0 before its first kick); FORCES: forces on the present rows; FINISH: complete a
-        step stopped by a row overflow, on an engine with longer rows."""
-        ti.loop_config(serialize=True)
+        step stopped by a row overflow, on an engine with longer rows. Rebuilds, the step count
+        and the track samples belong to the leader; the guard is read only between two barriers
+        with nothing tripping it in between, so every member takes the same branch."""
+        team = self.team
+        first, end = team.span(m)
+        dt = self.dt[None]
+        damping = self.damping[None]
+        step = self.step[None]               # steps completed; the leader writes it back
+        stepping = job == ADVANCE or job == FINISH
+        stop = job == ADVANCE and self.guard.tripped()
+        team.sync(m)
         for _ in range(n_steps):
-            if job != ADVANCE or not self.guard.tripped():
-                if job == ADVANCE:
-                    self.integrator.before_force(self.dt[None], self.damping[None], self.step[None] + 1)
-                if job == START or (job != FORCES and self.neighbours.needs_rebuild[None] != 0):
+            if stop:
+                break
+            if job == ADVANCE:
+                self.integrator.before_force(dt, damping, step + 1, first, end)
+            team.sync(m)
+            if job == START or (job != FORCES and self.neighbours.needs_rebuild[None] != 0):
+                team.sync(m)                 # every member has read the mark the rebuild clears
+                if team.leads(m):
                     self._rebuild()
-                if not self.guard.tripped():
-                    stepping = job == ADVANCE or job == FINISH
-                    eval_step = self.step[None]
-                    if stepping:
-                        eval_step = self._eval_step()
-                    self.interactions.evaluate_forces(self.dt[None], eval_step)
-                    self.interactions.publish_contacts()
-                    if stepping:
-                        self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1)
-                        self.step[None] += 1
-                        self.tracks.sample(self.step[None])
+                team.sync(m)
+            proceed = not self.guard.tripped()
+            if proceed and ti.static(self.interactions.pair_once):
+                self.interactions.evaluate_pairs_once(dt, first, end)
+            team.sync(m)
+            if not proceed:
+                break
+            eval_step = step
+            if stepping:
+                eval_step = step + ti.static(1 if self.verlet else 0)
+            self.interactions.gather_forces(dt, eval_step, first, end)
+            team.sync(m)                     # partners' contact counts are read until here
+            if ti.static(self.verlet):       # the second kick trips nothing: read the guard now
+                stop = job == ADVANCE and self.guard.tripped()
+            self.interactions.publish_contacts(first, end)
+            if stepping:
+                self.integrator.after_force(dt, damping, step + 1, first, end)
+                step += 1
+                if self.tracks.due(step):
+                    team.sync(m)
+                    if team.leads(m):
+                        self.tracks.sample(step)
+                    team.sync(m)             # nothing moves before the sample is taken
+                if team.leads(m):
+                    self.step[None] = step
+            if ti.static(not self.verlet):   # the Euler schemes drift, and may trip, in the kick
+                team.sync(m)
+                stop = job == ADVANCE and self.guard.tripped()
+
+    @ti.kernel
+    def _serial(self, job: ti.i32, n_steps: ti.i32):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            self._serial_steps(0, job, n_steps)
+
+    @ti.kernel
+    def _serial_team(self, job: ti.i32, n_steps: ti.i32):
+        ti.loop_config(block_dim=TEAM_BLOCK)
+        for g in range(self.team.launch_size):
+            m = self.team.member(g)
+            if m >= 0:
+                self._serial_steps(m, job, n_steps)
+
+    def _run_serial(self, job, n_steps):
+        if self.team.size > 1:
+            self._serial_team(job, n_steps)
+        else:
+            self._serial(job, n_steps)
 
     @ti.kernel
     def _finish_parallel(self):
@@ -203,7 +256,7 @@ class Engine:
 
     @ti.kernel
     def before_force_parallel(self):
-        self.integrator.before_force(self.dt[None], self.damping[None], self.step[None] + 1)
+        self.integrator.before_force(self.dt[None], self.damping[None], self.step[None] + 1, 0, self.n)
 
     @ti.kernel
     def rebuild(self):
@@ -216,19 +269,19 @@ class Engine:
     @ti.kernel
     def _forces_parallel(self):
         self.interactions.evaluate_forces(self.dt[None], self.step[None])
-        self.interactions.publish_contacts()
+        self.interactions.publish_contacts(0, self.n)
 
     def evaluate_forces(self):
         """Forces on the present rows at the current step (after a change of state from the host)."""
         if self.cfg.serial:
-            self._serial(FORCES, 1)
+            self._run_serial(FORCES, 1)
         else:
             self._forces_parallel()
 
     def finish_step(self):
         """Complete a step stopped by a row overflow, on an engine with longer rows."""
         if self.cfg.serial:
-            self._serial(FINISH, 1)
+            self._run_serial(FINISH, 1)
         else:
             self._finish_parallel()
 
@@ -238,7 +291,7 @@ class Engine:
     def advance(self, n_steps):
         """Advance n_steps (fewer if a guard trips); at most `track_buffer * track_every` per call."""
         if self.cfg.serial:
-            self._serial(ADVANCE, n_steps)
+            self._run_serial(ADVANCE, n_steps)
             return
         for _ in range(n_steps):
             if self.verlet:
@@ -254,7 +307,7 @@ class Engine:
     def start(self):
         """First neighbour build and force evaluation (Verlet needs a_0 before its first kick)."""
         if self.cfg.serial:
-            self._serial(START, 1)
+            self._run_serial(START, 1)
             return
         self.rebuild()
         self._forces_parallel()
@@ -265,7 +318,7 @@ class Engine:
         Taichi compiles on first call; a serial chunk of 0 steps compiles without stepping, the
         parallel kernels can only be compiled by taking one real step."""
         if self.cfg.serial:
-            self._serial(ADVANCE, 0)
+            self._run_serial(ADVANCE, 0)
             return 0
         self.advance(1)
         return 1

@@ -69,9 +69,10 @@ class Integrator:
             self.state.angular_velocity[i] = w - damping * dt * w
 
     @ti.func
-    def before_force(self, dt, damping, step):
+    def before_force(self, dt, damping, step, first, end):
+        """First half of a step for particles first..end-1 ."""
         if ti.static(self.scheme == "velocity_verlet"):
-            for i in range(self.state.n):
+            for i in range(first, end):
                 inverse_mass = self.state.inverse_mass[i]
                 if inverse_mass > 0.0:
                     v_old = self.state.velocity[i]
@@ -82,8 +83,9 @@ class Integrator:
                     self._drift(i, v, dt, step)
 
     @ti.func
-    def after_force(self, dt, damping, step):
-        for i in range(self.state.n):
+    def after_force(self, dt, damping, step, first, end):
+        """Second half of a step for particles first..end-1 ."""
+        for i in range(first, end):
             inverse_mass = self.state.inverse_mass[i]
             if inverse_mass > 0.0:
                 v_old = self.state.velocity[i]

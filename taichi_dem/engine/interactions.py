@@ -113,9 +113,10 @@ class Interactions:
 
     # ------------------------------------------------------------------ forces
     @ti.func
-    def _evaluate_pairs_once(self, dt):
-        """Pair-once mode, first pass: every pair by its owner, into the owner's record."""
-        for i in range(self.n):
+    def evaluate_pairs_once(self, dt, first, end):
+        """Pair-once mode, first pass: every pair owned by particles first..end-1, into the
+        owner's record (writes only the owner's records and the pair's history)."""
+        for i in range(first, end):
             x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
             for k in range(self.neighbours.owned_count[i]):
                 j = self.neighbours.partner[i, k]
@@ -145,8 +146,14 @@ class Interactions:
     def evaluate_forces(self, dt, eval_step):
         """Force on every particle (N), its tangential part, contact counts and peaks."""
         if ti.static(self.pair_once):
-            self._evaluate_pairs_once(dt)
-        for i in range(self.n):
+            self.evaluate_pairs_once(dt, 0, self.n)
+        self.gather_forces(dt, eval_step, 0, self.n)
+
+    @ti.func
+    def gather_forces(self, dt, eval_step, first, end):
+        """Force on particles first..end-1 (N), its tangential part, contact counts and peaks; in
+        pair-once mode after every pair's record is written."""
+        for i in range(first, end):
             x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
             force = ti.math.vec3(0.0, 0.0, 0.0)
             if ti.static(self.has_gravity):
@@ -234,8 +241,8 @@ class Interactions:
             self.guard.trip(eval_step, i, TRIP_OVERLAP)
 
     @ti.func
-    def publish_contacts(self):
-        for i in range(self.n):
+    def publish_contacts(self, first, end):
+        for i in range(first, end):
             self.state.n_contacts[i] = self.state.contacts_counted[i]
 
     # ------------------------------------------------------------------ energy

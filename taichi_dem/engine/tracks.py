@@ -29,9 +29,17 @@ class TrackBuffer:
         self.count = ti.field(ti.i32, ())
 
     @ti.func
+    def due(self, step):
+        """True after the steps that are sampled."""
+        due = False
+        if ti.static(self.n_tracked > 0):
+            due = step % self.every == 0
+        return due
+
+    @ti.func
     def sample(self, step):
         if ti.static(self.n_tracked > 0):
-            if step % self.every == 0 and self.count[None] < self.buffer:
+            if self.due(step) and self.count[None] < self.buffer:
                 row = self.count[None]
                 for t in range(self.n_tracked):
                     i = self.ids[t]

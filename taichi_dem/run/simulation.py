@@ -454,6 +454,7 @@ class Simulation:
             "effects": list(sim.effects),
             "execution": "serial" if self.engine.cfg.serial else "parallel",
             "threads": made["threads"],
+            "team": self.engine.team.size,
             "stopped_early": bool(getattr(self, "stopped_early", False)),
             "max_overlap_ratio": ratio,
             "neighbours": {"skin": self.engine.cfg.skin, "capacity": self.engine.cfg.capacity,

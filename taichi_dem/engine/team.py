@@ -1,0 +1,106 @@
+"""A team of CPU threads stepping a serial-mode scene inside one kernel launch.
+
+Serial mode keeps every loop of many steps in one launch, because a parallel loop costs a
+thread-pool round trip (~20 us, TAICHI.md sec. 2) and a small scene's step takes only ~100-200 us.
+A team keeps that one launch and still uses T threads: the launch's one parallel loop has exactly
+T tasks, each runs the whole chunk of steps on its own slice of particles, and the phases of a
+step are separated by a spin barrier on an integer atomic. Each particle is computed by the same
+code in the same order as on one thread, so the results are the same, bit for bit, on any team
+size.
+
+Every branch that decides whether a thread reaches the next barrier must come out the same on
+all threads: the engine reads such a value (the guard) only between two barriers with nothing
+written to it in between.
+
+Two facts of Taichi 1.7.4's CPU runtime shape this. A parallel range-for of 512 iterations or
+fewer ran on one thread in every block size tried (1 to 256; 2-core AMD EPYC, 2026-12-22), so the
+loop has 512 iterations per member and only the first of each block works. And a spin barrier
+with more members than threads taking part would wait for ever, so `team_size` runs a bounded
+hand-shake once per process and steps on fewer members (at the last, one) when it fails.
+"""
+
+import functools
+import os
+
+import taichi as ti
+
+BLOCK = 512               # iterations of the launch loop per member (one pool task each)
+MIN_PER_MEMBER = 250      # particles per member below which another member costs more than it saves
+PROBE_SPINS = 1 << 26     # how long the hand-shake waits for the other members (~0.1 s)
+
+
+@ti.data_oriented
+class Team:
+    def __init__(self, n, size):
+        self.n = n
+        self.size = size
+        if size > 1:
+            self.arrived = ti.field(ti.i64, ())           # barrier arrivals since the engine was made
+            self.generation = ti.field(ti.i64, size)      # barriers each member has passed
+
+    @property
+    def launch_size(self):
+        return self.size * BLOCK
+
+    @ti.func
+    def member(self, g):
+        """Member number of the launch loop's iteration g, or -1 for an idle iteration."""
+        m = -1
+        if g % BLOCK == 0:
+            m = g // BLOCK
+        return m
+
+    @ti.func
+    def span(self, m):
+        """(first, one past the last) particle of member m's slice."""
+        return m * self.n // self.size, (m + 1) * self.n // self.size
+
+    @ti.func
+    def leads(self, m):
+        return m == 0
+
+    @ti.func
+    def sync(self, m):
+        """Wait until every member has reached this barrier."""
+        if ti.static(self.size > 1):
+            passed = self.generation[m] + 1
+            self.generation[m] = passed
+            ti.atomic_add(self.arrived[None], 1)
+            while ti.atomic_add(self.arrived[None], 0) < passed * self.size:
+                pass
+
+
+@functools.cache
+def _members_meet(size):
+    """True when `size` tasks of one launch run at the same time (each waits, boundedly, for all)."""
+    arrived = ti.field(ti.i32, ())
+    met = ti.field(ti.i32, size)
+
+    @ti.kernel
+    def meet():
+        ti.loop_config(block_dim=BLOCK)
+        for g in range(size * BLOCK):
+            if g % BLOCK == 0:
+                ti.atomic_add(arrived[None], 1)
+                spins = 0
+                while ti.atomic_add(arrived[None], 0) < size and spins < PROBE_SPINS:
+                    spins += 1
+                met[g // BLOCK] = ti.cast(ti.atomic_add(arrived[None], 0) >= size, ti.i32)
+
+    meet()
+    return bool(met.to_numpy().all())
+
+
+def team_size(n):
+    """Members for a serial-mode scene of n particles: the process's CPU threads (Taichi's
+    `cpu_max_num_threads`), at most one per MIN_PER_MEMBER particles and per core, and 1 off the
+    CPU or when the members do not run at the same time."""
+    from taichi.lang import impl
+
+    cfg = impl.current_cfg()
+    if str(cfg.arch).rsplit(".", 1)[-1] not in ("x64", "arm64"):
+        return 1
+    size = min(int(cfg.cpu_max_num_threads), os.cpu_count() or 1, max(1, n // MIN_PER_MEMBER))
+    while size > 1 and not _members_meet(size):
+        size -= 1
+    return size
