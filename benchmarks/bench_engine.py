@@ -5,6 +5,7 @@
     python benchmarks/bench_engine.py --effects-table   # cost of each effect on scene (a), 1 thread
     python benchmarks/bench_engine.py --crossover  # serial (1 thread) against parallel (2) by size
     python benchmarks/bench_engine.py --rows       # rows cut to their need against the packing bound
+    python benchmarks/bench_engine.py --joined     # parallel mode: joined kicks against two passes
 
 (a) the paper's 10x10x10 lattice of 54 um bronze spheres on a floor, hit by one sphere at
     0.6 m/s, Hertz + gravity + friction, dt = 1e-9 s, 20,000 steps;
@@ -74,6 +75,37 @@ def child(args):
               "neighbour_builds": summary["neighbours"]["builds"], "capacity": summary["neighbours"]["capacity"],
               "profile_s_per_call": profile}
     print("RESULT " + json.dumps(result))
+
+
+def joined(side, block, repeats, threads):
+    """Parallel mode, velocity Verlet: steps whose kicks are joined in one pass (the default) against
+    two passes, alternating blocks of `block` steps on one engine (the same process, the same
+    state), so that the machine's drift over minutes hits both alike."""
+    os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+    import taichi as ti
+    from taichi_dem.engine import runtime
+    from taichi_dem.scene import scene_from_dict
+    from taichi_dem.run.simulation import Simulation
+
+    runtime.init("f64", threads=threads)
+    raw = scene_dict(side, ["hertz", "gravity", "friction"], 2 * block * repeats + 10, execution="parallel")
+    engine = Simulation(scene_from_dict(raw)).engine
+    engine.start()
+    engine.advance(3)                    # compiles both ways of stepping
+    rates = {True: [], False: []}
+    for k in range(repeats):
+        for join in ((True, False) if k % 2 == 0 else (False, True)):
+            engine.join_steps = join
+            ti.sync()
+            t = time.perf_counter()
+            engine.advance(block)
+            ti.sync()
+            rates[join].append(engine.n * block / (time.perf_counter() - t))
+    print(f"{engine.n:,} spheres, {threads} threads, {repeats} blocks of {block} steps each way")
+    for join, label in ((True, "joined kicks"), (False, "two passes")):
+        values = sorted(rates[join])
+        print(f"{label:12s} median {values[len(values) // 2]:.3g}  best {values[-1]:.3g}  particle-steps/s")
+    print(f"median joined / two passes: {sorted(rates[True])[repeats // 2] / sorted(rates[False])[repeats // 2]:.3f}")
 
 
 EFFECT_LISTS = ("hertz", "hertz,gravity", "hertz,gravity,friction", "hertz,gravity,friction,plasticity",
@@ -154,11 +186,16 @@ def main():
     p.add_argument("--capacity", type=int, default=0, help="neighbour rows' first length (0: the default)")
     p.add_argument("--rows", action="store_true",
                    help="the rows' default length against the packing bound, with the random-bed case's effects")
+    p.add_argument("--joined", action="store_true",
+                   help="parallel mode: joined kicks against two passes per step, on scene (b) (--side)")
     p.add_argument("--effects-table", action="store_true",
                    help="particle-steps/s of scene (a) for growing effect lists")
     args = p.parse_args()
     if args.child:
         child(args)
+        return
+    if args.joined:
+        joined(46 if args.side == 10 else args.side, 20 if args.quick else 100, 3 if args.quick else 8, 2)
         return
     if args.effects_table:
         effects_table(2000 if args.quick else 20000)

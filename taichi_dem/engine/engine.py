@@ -103,6 +103,9 @@ class Engine:
         self.dt = ti.field(real, ())
         self.damping = ti.field(real, ())         # 1/s, settling only
         self.step = ti.field(ti.i32, ())          # steps completed
+        self.opened = ti.field(ti.i32, ())        # parallel mode: the next step's first half was taken
+        self.join_steps = True                    # parallel Verlet: join two steps' kicks in one pass
+                                                  # (False: benchmarks/bench_engine.py --joined measures it)
         self.grown_from = []                      # capacities this run outgrew
         self.owner = lambda: None                 # weak reference to the Simulation using it (engine.pool)
         self._leaves = None                       # every field, in groups, listed at the first reset
@@ -267,6 +270,19 @@ class Engine:
         self._forces_and_kick()
 
     @ti.kernel
+    def _forces_and_kicks_parallel(self):
+        """Velocity Verlet between two steps that no sample or host check looks at: this step's
+        forces, then its second half-kick and the next step's half-kick and drift in one pass
+        (one pass less over the particles' state). A trip in the forces stops before the next
+        step, as `force_and_after_parallel` does."""
+        self.interactions.evaluate_forces(self.dt[None], self._eval_step())
+        self.interactions.publish_contacts(0, self.n)
+        self.opened[None] = ti.cast(not self.guard.tripped(), ti.i32)
+        self.integrator.after_force_and_before_next(self.dt[None], self.damping[None], self.step[None] + 1,
+                                                    self.opened[None], 0, self.n)
+        self.step[None] += 1
+
+    @ti.kernel
     def _forces_parallel(self):
         self.interactions.evaluate_forces(self.dt[None], self.step[None])
         self.interactions.publish_contacts(0, self.n)
@@ -293,16 +309,25 @@ class Engine:
         if self.cfg.serial:
             self._run_serial(ADVANCE, n_steps)
             return
-        for _ in range(n_steps):
-            if self.verlet:
+        opened = False                      # this step's first half already taken (Verlet)
+        done = int(self.step[None])
+        for k in range(n_steps):
+            if self.verlet and not opened:
                 self.before_force_parallel()
             if self.neighbours.needs_rebuild[None]:
                 self.rebuild()
                 if self.guard.key[None] != NO_TRIP:
                     break
-            self.force_and_after_parallel()
-            if self.guard.key[None] != NO_TRIP:
-                break
+            done += 1
+            opened = self.join_steps and self.verlet and k + 1 < n_steps and not self.tracks.due_on_host(done)
+            if opened:
+                self._forces_and_kicks_parallel()
+                if not self.opened[None]:
+                    break
+            else:
+                self.force_and_after_parallel()
+                if self.guard.key[None] != NO_TRIP:
+                    break
 
     def start(self):
         """First neighbour build and force evaluation (Verlet needs a_0 before its first kick)."""
@@ -312,16 +337,18 @@ class Engine:
         self.rebuild()
         self._forces_parallel()
 
-    def warm_up(self):
-        """Compile the stepping kernels outside the timed loop; returns the steps this took (0 or 1).
+    def warm_up(self, steps_left=2):
+        """Compile the stepping kernels outside the timed loop; returns the steps this took (0 to 2).
 
         Taichi compiles on first call; a serial chunk of 0 steps compiles without stepping, the
-        parallel kernels can only be compiled by taking one real step."""
+        parallel kernels can only be compiled by taking real steps: two under velocity Verlet (the
+        first compiles the pass that joins two steps), at most `steps_left`, at least one."""
         if self.cfg.serial:
             self._run_serial(ADVANCE, 0)
             return 0
-        self.advance(1)
-        return 1
+        steps = 2 if self.verlet and steps_left >= 2 else 1
+        self.advance(steps)
+        return steps
 
     # ------------------------------------------------------------------ longer rows
     def overflowed(self):

@@ -69,35 +69,54 @@ class Integrator:
             self.state.angular_velocity[i] = w - damping * dt * w
 
     @ti.func
+    def _open(self, i, dt, step):
+        """Velocity Verlet's first half-kick and drift of particle i."""
+        inverse_mass = self.state.inverse_mass[i]
+        if inverse_mass > 0.0:
+            v_old = self.state.velocity[i]
+            v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
+            self.state.velocity[i] = v
+            self._book_friction(i, v_old, v, 0.5 * dt)
+            self._spin(i, 0.5 * dt, 0.0, dt)
+            self._drift(i, v, dt, step)
+
+    @ti.func
+    def _close(self, i, dt, damping, step):
+        """What follows the forces for particle i: Verlet's second half-kick, or an Euler step."""
+        inverse_mass = self.state.inverse_mass[i]
+        if inverse_mass > 0.0:
+            v_old = self.state.velocity[i]
+            if ti.static(self.scheme == "velocity_verlet"):
+                v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
+                self._book_friction(i, v_old, v, 0.5 * dt)
+                self.state.velocity[i] = v - damping * dt * v
+                self._spin(i, 0.5 * dt, damping, dt)
+            else:
+                v = v_old + dt * inverse_mass * self.state.force[i]
+                self._book_friction(i, v_old, v, dt)
+                v -= damping * dt * v
+                self.state.velocity[i] = v
+                self._spin(i, dt, damping, dt)
+                self._drift(i, v_old if ti.static(self.scheme == "explicit_euler") else v, dt, step)
+
+    @ti.func
     def before_force(self, dt, damping, step, first, end):
-        """First half of a step for particles first..end-1 ."""
+        """First half of a step for particles first..end-1."""
         if ti.static(self.scheme == "velocity_verlet"):
             for i in range(first, end):
-                inverse_mass = self.state.inverse_mass[i]
-                if inverse_mass > 0.0:
-                    v_old = self.state.velocity[i]
-                    v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
-                    self.state.velocity[i] = v
-                    self._book_friction(i, v_old, v, 0.5 * dt)
-                    self._spin(i, 0.5 * dt, 0.0, dt)
-                    self._drift(i, v, dt, step)
+                self._open(i, dt, step)
 
     @ti.func
     def after_force(self, dt, damping, step, first, end):
-        """Second half of a step for particles first..end-1 ."""
+        """Second half of a step for particles first..end-1."""
         for i in range(first, end):
-            inverse_mass = self.state.inverse_mass[i]
-            if inverse_mass > 0.0:
-                v_old = self.state.velocity[i]
-                if ti.static(self.scheme == "velocity_verlet"):
-                    v = v_old + 0.5 * dt * inverse_mass * self.state.force[i]
-                    self._book_friction(i, v_old, v, 0.5 * dt)
-                    self.state.velocity[i] = v - damping * dt * v
-                    self._spin(i, 0.5 * dt, damping, dt)
-                else:
-                    v = v_old + dt * inverse_mass * self.state.force[i]
-                    self._book_friction(i, v_old, v, dt)
-                    v -= damping * dt * v
-                    self.state.velocity[i] = v
-                    self._spin(i, dt, damping, dt)
-                    self._drift(i, v_old if ti.static(self.scheme == "explicit_euler") else v, dt, step)
+            self._close(i, dt, damping, step)
+
+    @ti.func
+    def after_force_and_before_next(self, dt, damping, step, go_on, first, end):
+        """Velocity Verlet: the second half of step `step` and, when go_on, the first half of the
+        next, in one pass over the particles (each particle's numbers as in two passes)."""
+        for i in range(first, end):
+            self._close(i, dt, damping, step)
+            if go_on:
+                self._open(i, dt, step + 1)

@@ -36,6 +36,9 @@ class TrackBuffer:
             due = step % self.every == 0
         return due
 
+    def due_on_host(self, step):
+        return self.n_tracked > 0 and step % self.every == 0
+
     @ti.func
     def sample(self, step):
         if ti.static(self.n_tracked > 0):

@@ -377,7 +377,7 @@ class Simulation:
             self.warnings.extend(w for w in resolution_warnings(self) if w not in self.warnings)
         self.recorder = Recorder(self, out_dir, getattr(self, "_recorder_state", None))
         self.recorder.begin()
-        self.engine.warm_up()
+        self.engine.warm_up(self.n_steps - self.steps_done)
         self._collect_tracks()
         self.timed_from_step = self.steps_done
         step_start = time.perf_counter()
