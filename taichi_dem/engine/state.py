@@ -1,4 +1,5 @@
-"""Particle state as Taichi fields (structure of arrays), SI units.
+"""Particle state as Taichi fields, SI units: a structure of arrays, except what a contact reads of
+its partner, which is interleaved particle by particle.
 
 Fixed particles have `inverse_mass` = 0: they exert forces but are never moved. Diagnostics
 are kept per particle so that every reduction is done on the host in a fixed order (float
@@ -17,16 +18,24 @@ class ParticleState:
         self.n = n
         self.real = real
         self.has_rotation = has_rotation
-        self.position = ti.Vector.field(3, real, n)            # m
-        self.velocity = ti.Vector.field(3, real, n)            # m/s
+        # What a contact reads of its partner is placed together, particle by particle (one or two
+        # cache lines per partner instead of one per field); the fields are used as any other.
+        self.position = ti.Vector.field(3, real)               # m
+        self.velocity = ti.Vector.field(3, real)               # m/s
+        self.radius = ti.field(real)                           # m
+        self.inverse_mass = ti.field(real)                     # 1/kg, 0 for fixed particles
+        self.material = ti.field(ti.i32)                       # index into the material-pair table
+        self.n_contacts = ti.field(ti.i32)                     # contacts at the last force evaluation
+        partner_view = [self.position, self.velocity, self.radius, self.inverse_mass, self.material, self.n_contacts]
+        if has_rotation:
+            self.angular_velocity = ti.Vector.field(3, real)   # rad/s
+            self.inverse_inertia = ti.field(real)              # 1/(kg m^2), 0 for fixed particles
+            partner_view += [self.angular_velocity, self.inverse_inertia]
+        ti.root.dense(ti.i, n).place(*partner_view)
         self.force = ti.Vector.field(3, real, n)               # N, sum of all forces at the last evaluation
         self.position_initial = ti.Vector.field(3, real, n)    # m, at t = 0 (gravity potential reference)
-        self.radius = ti.field(real, n)                        # m
         self.mass = ti.field(real, n)                          # kg
-        self.inverse_mass = ti.field(real, n)                  # 1/kg, 0 for fixed particles
-        self.material = ti.field(ti.i32, n)                    # index into the material-pair table
         # diagnostics
-        self.n_contacts = ti.field(ti.i32, n)                  # contacts at the last force evaluation
         self.contacts_counted = ti.field(ti.i32, n)            # scratch: this evaluation's count
         self.max_overlap = ti.field(real, n)                   # m, largest overlap over its contacts so far
         self.max_overlap_ratio = ti.field(real, n)             # largest overlap / R* so far
@@ -37,9 +46,7 @@ class ParticleState:
         if has_friction:
             self.friction_force = ti.Vector.field(3, real, n)  # N, tangential part of `force`
         if has_rotation:
-            self.angular_velocity = ti.Vector.field(3, real, n)  # rad/s
             self.torque = ti.Vector.field(3, real, n)            # N m, at the last evaluation
-            self.inverse_inertia = ti.field(real, n)             # 1/(kg m^2), 0 for fixed particles
         # J: kinetic, rotational, elastic (normal), elastic (tangential), adhesion, gravity,
         # dissipated in contacts still active
         self.energy = ti.Vector.field(len(ENERGY_PARTS), real, n)
