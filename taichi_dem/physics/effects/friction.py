@@ -13,9 +13,9 @@ is m* |v_t| / n with n the larger contact count of the pair (from the previous s
 for both sides): with the plain m* |v_t| cap, six capped lattice contacts reverse the sliding
 five-fold every step and the bed vibrates itself apart.
 
-Cost: one square root (|v_t|) and one division per contact. With s = 1/m* x n (1/kg), the cap
-m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|; then F = -(1/(s dt)) v_t, else
-F = -(mu N / |v_t|) v_t.
+Cost: one division per contact, and a square root (|v_t|) only while it slides. With
+s = 1/m* x n (1/kg), the cap m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|, compared
+squared; then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
 """
 
 import taichi as ti
@@ -26,15 +26,16 @@ def friction_coulomb_force(relative_velocity, normal, friction, normal_load, sto
     """Force on the body whose velocity relative to the other is `relative_velocity`;
     stopping_inverse_mass = n / m* (1/kg) sets the cap (0 for two fixed bodies: no force)."""
     tangential = relative_velocity - relative_velocity.dot(normal) * normal
-    speed = ti.sqrt(tangential.dot(tangential))
+    speed_sq = tangential.dot(tangential)
     damp = stopping_inverse_mass * dt
     force = ti.math.vec3(0.0, 0.0, 0.0)
-    if speed > 0.0 and damp > 0.0:
+    if speed_sq > 0.0 and damp > 0.0:
         limit = friction * normal_load
-        if limit * damp >= speed:
+        reach = limit * damp                 # m/s: the sliding speed one step of the limit can stop
+        if reach >= 0.0 and reach * reach >= speed_sq:
             force = -(1.0 / damp) * tangential
         else:
-            force = -limit / speed * tangential
+            force = -limit / ti.sqrt(speed_sq) * tangential
     return force
 
 
