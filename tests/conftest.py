@@ -1,4 +1,4 @@
-"""Test session setup: Taichi is initialised once per process (f64, 1 thread, cache in the repo)."""
+"""Test session setup: Taichi is initialised once per process (f64, 2 threads, cache in the repo)."""
 
 import os
 from pathlib import Path
@@ -17,10 +17,7 @@ os.environ.setdefault("TAICHI_DEM_TEST_CACHE_ROOT", os.environ.get(
 os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = str(Path(os.environ["TAICHI_DEM_TEST_CACHE_ROOT"])
                                                / os.environ.get("PYTEST_XDIST_WORKER", "main"))
 
-# One thread per worker: the two workers fill the 2 cores. More would share the cores, and a
-# serial-mode team (engine/team.py) spins while it waits for a member that is not running;
-# tests/test_team.py runs its team in a 2-thread process of its own.
-THREADS = 1
+THREADS = 2
 
 
 @pytest.fixture(scope="session")

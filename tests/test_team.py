@@ -1,10 +1,11 @@
 """Serial mode on a team of threads (engine/team.py): every member steps its slice of particles in
 one launch, with barriers between the phases; the result is the one-thread result, bit for bit.
 
-The test session's Taichi runs on one thread (conftest.THREADS), so the team runs in a process of
-its own on 2 threads (`python tests/test_team.py OUT`), beside parallel mode in the same process:
-parallel mode equals serial mode on one thread bit for bit (tests/test_contact_loop.py). A scene
-of 8^3 + 1 = 513 spheres is two slices of at least team.MIN_PER_MEMBER.
+The team runs in a process of its own on 2 threads (`python tests/test_team.py OUT`), beside
+parallel mode in the same process: parallel mode equals serial mode on one thread bit for bit
+(tests/test_contact_loop.py). The process's own start keeps a barrier that never opens from
+hanging the session (a timeout), and the reference from depending on the session's thread count.
+A scene of 8^3 + 1 = 513 spheres is two slices of at least team.MIN_PER_MEMBER.
 """
 
 import json
