@@ -3,7 +3,7 @@
     python benchmarks/bench_engine.py              # both scenes, 1 and 2 threads
     python benchmarks/bench_engine.py --quick      # fewer steps
     python benchmarks/bench_engine.py --effects-table   # cost of each effect on scene (a), 1 thread
-    python benchmarks/bench_engine.py --crossover  # serial (1 thread) against parallel (2) by size
+    python benchmarks/bench_engine.py --crossover  # serial (1 thread, a team of 2) against parallel (2) by size
     python benchmarks/bench_engine.py --rows       # rows cut to their need against the packing bound
     python benchmarks/bench_engine.py --joined     # parallel mode: joined kicks against two passes
 
@@ -136,16 +136,18 @@ CROSSOVER_SIDES = (10, 13, 16, 19, 22)        # 1,000 to 10,648 spheres (+ the i
 
 
 def crossover(effects, quick):
-    """Particle-steps/s of scene (a)'s lattice at growing sizes, serial on 1 thread against parallel
-    on 2: where the automatic choice (`simulation.execution = "auto"`) should switch."""
+    """Particle-steps/s of scene (a)'s lattice at growing sizes, serial mode (a team of 2 threads,
+    and 1 thread) against parallel mode on 2: where the automatic choice
+    (`simulation.execution = "auto"`) should switch."""
     print(f"effects: {effects}; best of 2")
-    print("| spheres | serial, 1 thread | parallel, 2 threads | parallel / serial |")
-    print("|---|---|---|---|")
+    print("| spheres | serial, 1 thread | serial, team of 2 | parallel, 2 threads | parallel / team |")
+    print("|---|---|---|---|---|")
     for side in CROSSOVER_SIDES:
         steps = max(200, int((2e6 if quick else 2e7) / side ** 3))
-        serial = max(_child_result(side, steps, 1, effects, "serial")["particle_steps_per_s"] for _ in range(2))
+        alone = max(_child_result(side, steps, 1, effects, "serial")["particle_steps_per_s"] for _ in range(2))
+        team = max(_child_result(side, steps, 2, effects, "serial")["particle_steps_per_s"] for _ in range(2))
         parallel = max(_child_result(side, steps, 2, effects, "parallel")["particle_steps_per_s"] for _ in range(2))
-        print(f"| {side ** 3 + 1:,} | {serial:.3g} | {parallel:.3g} | {parallel / serial:.2f} |")
+        print(f"| {side ** 3 + 1:,} | {alone:.3g} | {team:.3g} | {parallel:.3g} | {parallel / team:.2f} |")
 
 
 CASE_EFFECTS = "hertz,gravity,plasticity,adhesion,rotation,tangential_spring,rolling_resistance,twisting_resistance"
@@ -182,7 +184,7 @@ def main():
     p.add_argument("--only", choices=("small", "large"), default=None)
     p.add_argument("--execution", choices=("auto", "serial", "parallel"), default="auto")
     p.add_argument("--crossover", action="store_true",
-                   help="serial (1 thread) against parallel (2 threads) particle-steps/s by size")
+                   help="serial (1 thread, a team of 2) against parallel (2 threads) particle-steps/s by size")
     p.add_argument("--capacity", type=int, default=0, help="neighbour rows' first length (0: the default)")
     p.add_argument("--rows", action="store_true",
                    help="the rows' default length against the packing bound, with the random-bed case's effects")

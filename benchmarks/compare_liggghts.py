@@ -158,7 +158,7 @@ def taichi_dem_result(summary, incident_start_z_m):
     """The numbers kept from one taichi-dem summary (and the incident's start, if it has one)."""
     result = {"particles": summary["n_particles"], "steps": summary["steps"],
               "particle_steps_per_s": summary["particle_steps_per_s"], "step_time_s": summary["step_time_s"],
-              "execution": summary["execution"], "threads": summary["threads"],
+              "execution": summary["execution"], "threads": summary["threads"], "team": summary["team"],
               "kinetic_energy_final_J": summary["energy"]["parts_final"]["kinetic"]}
     if incident_start_z_m is not None:
         incident = summary["tracked"]["incident"]
@@ -275,7 +275,9 @@ def machine():
 # ----------------------------------------------------------------------------- report
 
 def threads_label(taichi):
-    return f"{taichi['threads']} threads" if taichi["threads"] else f"default ({taichi['execution']})"
+    threads = f"{taichi['threads']} threads" if taichi["threads"] else "default threads"
+    mode = f"serial, team of {taichi['team']}" if taichi["execution"] == "serial" else taichi["execution"]
+    return f"{threads} ({mode})"
 
 
 def speed_table(results):

@@ -1,11 +1,13 @@
 """The Taichi side of a simulation: fields and kernels wired from a frozen configuration.
 
 Two execution modes share every `ti.func`:
-- serial (small scenes, < ~5,000 spheres): one kernel advances many steps with every loop
-  serialised (no thread-pool wake-ups per loop, TAICHI.md sec. 4), and each pair is evaluated
-  once (`interactions`, pair-once mode).
+- serial (small scenes, < ~5,000 spheres): one kernel advances many steps with no thread-pool
+  wake-up per loop, on one thread or on a team of them (engine/team.py: each member steps a
+  slice of the particles, with barriers between the phases), and each pair is evaluated once
+  (`interactions`, pair-once mode).
 - parallel (large scenes): one launch per phase and step, loops run on all threads, each side of
-  a pair evaluates it.
+  a pair evaluates it; under velocity Verlet the kicks of two steps share one pass where nothing
+  looks at the state between them.
 
 Forces are gathered per particle, never scattered with float atomics, so results are
 bit-reproducible for a given thread count. A bed with periodic sides (`period` set) wraps
