@@ -1,4 +1,4 @@
-"""Test session setup: Taichi is initialised once per process (f64, 2 threads, cache in the repo)."""
+"""Test session setup: Taichi is initialised once per process (f64, 1 thread, cache in the repo)."""
 
 import os
 from pathlib import Path
@@ -17,7 +17,10 @@ os.environ.setdefault("TAICHI_DEM_TEST_CACHE_ROOT", os.environ.get(
 os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = str(Path(os.environ["TAICHI_DEM_TEST_CACHE_ROOT"])
                                                / os.environ.get("PYTEST_XDIST_WORKER", "main"))
 
-THREADS = 2
+# One thread per worker process: the two workers (pytest-xdist) fill the 2 cores. More would share
+# them, and a serial-mode team (engine/team.py) spins while a member waits for one that is not
+# running; tests/test_team.py runs its team in a 2-thread process of its own.
+THREADS = 1
 
 
 @pytest.fixture(scope="session")

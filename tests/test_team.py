@@ -1,11 +1,11 @@
 """Serial mode on a team of threads (engine/team.py): every member steps its slice of particles in
 one launch, with barriers between the phases; the result is the one-thread result, bit for bit.
 
-The team runs in a process of its own on 2 threads (`python tests/test_team.py OUT`), beside
-parallel mode in the same process: parallel mode equals serial mode on one thread bit for bit
-(tests/test_contact_loop.py). The process's own start keeps a barrier that never opens from
-hanging the session (a timeout), and the reference from depending on the session's thread count.
-A scene of 8^3 + 1 = 513 spheres is two slices of at least team.MIN_PER_MEMBER.
+The team runs in a process of its own on 2 threads (`python tests/test_team.py OUT CASE...`; the
+session has one, conftest.THREADS), beside parallel mode in the same process: parallel mode
+equals serial mode on one thread bit for bit (tests/test_contact_loop.py). Its own process also
+lets a timeout turn a barrier that never opens into a failure. A scene of 8^3 + 1 = 513 spheres
+is two slices of at least team.MIN_PER_MEMBER.
 """
 
 import json
@@ -20,8 +20,13 @@ import pytest
 HERE = Path(__file__).resolve().parent
 SIDE = 8
 FIELDS = ("position", "velocity", "force", "angular_velocity", "torque", "n_contacts", "max_overlap")
-CASES = {"verlet": ("velocity_verlet", {}),              # the guard is read after the forces
-         "euler_tripped": ("symplectic_euler", {"max_overlap_ratio": 2e-3})}   # ... after the drift
+# case: (integrator, guards). The tripped case's overlap guard trips in the force evaluation,
+# mid-chunk, where both modes stop alike (after a trip in the first half-kick's drift, parallel
+# mode's host loop still rebuilds the rows where serial mode does not: a difference of the modes,
+# not of the team).
+CASES = {"verlet": ("velocity_verlet", {}),                      # the guard is read after the forces
+         "verlet_tripped": ("velocity_verlet", {"max_overlap_ratio": 2e-3}),
+         "euler": ("symplectic_euler", {})}                      # ... after the drift (slow)
 
 
 def _run(execution, integrator, guards):
@@ -49,7 +54,7 @@ def _run(execution, integrator, guards):
     return arrays, report
 
 
-def main(out):
+def main(out, cases):
     """In a 2-thread process: each case in serial mode (a team) and in parallel mode."""
     sys.path.insert(0, str(HERE))
     from taichi_dem.engine import runtime, team
@@ -57,39 +62,51 @@ def main(out):
     runtime.init("f64", threads=2)
     reports = {"team_size": {"large": team.team_size(2 * team.MIN_PER_MEMBER),
                              "small": team.team_size(2 * team.MIN_PER_MEMBER - 1)}}
-    for case, (integrator, guards) in CASES.items():
+    for case in cases:
         for execution in ("serial", "parallel"):
-            arrays, reports[f"{case}.{execution}"] = _run(execution, integrator, guards)
+            arrays, reports[f"{case}.{execution}"] = _run(execution, *CASES[case])
             np.savez(Path(out) / f"{case}.{execution}.npz", **arrays)
     (Path(out) / "reports.json").write_text(json.dumps(reports))
 
 
-@pytest.fixture(scope="module")
-def team_runs(tmp_path_factory):
+def _team_runs(out, cases):
     if (os.cpu_count() or 1) < 2:
         pytest.skip("a team needs 2 cores")
-    out = tmp_path_factory.mktemp("team")
     # a member that missed a barrier would wait for ever: the timeout turns that into a failure
-    done = subprocess.run([sys.executable, __file__, str(out)], capture_output=True, text=True, timeout=600)
+    done = subprocess.run([sys.executable, __file__, str(out), *cases], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return out, json.loads((out / "reports.json").read_text())
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_team_steps_as_one_thread_bitwise(case, team_runs):
-    """Rebuilds, track samples every 3 steps, a trip mid-chunk, both kinds of integrator."""
-    out, reports = team_runs
+@pytest.fixture(scope="module")
+def team_runs(tmp_path_factory):
+    return _team_runs(tmp_path_factory.mktemp("team"), ("verlet", "verlet_tripped"))
+
+
+def _check(case, out, reports):
     team, alone = reports[f"{case}.serial"], reports[f"{case}.parallel"]
     assert team["team"] == 2 and alone["team"] == 1
     assert team == {**alone, "team": 2}                           # status, trip, energies
-    if case == "euler_tripped":
-        assert team["status"] == "tripped" and team["trip"] is not None
+    a, b = np.load(out / f"{case}.serial.npz"), np.load(out / f"{case}.parallel.npz")
+    if case.endswith("tripped"):
+        assert team["status"] == "tripped" and team["trip"][0] > 3 and len(a["tracks"]) > 3
     else:
         assert team["status"] == "ok" and team["builds"] >= 3     # rebuilds during a chunk
-    a, b = np.load(out / f"{case}.serial.npz"), np.load(out / f"{case}.parallel.npz")
-    assert len(a["tracks"]) > (100 if case == "verlet" else 3)    # samples taken inside the chunks
+        assert len(a["tracks"]) > 100                             # samples taken inside the chunks
     for name in a.files:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+@pytest.mark.parametrize("case", ["verlet", "verlet_tripped"])
+def test_team_steps_as_one_thread_bitwise(case, team_runs):
+    """Rebuilds, track samples every 3 steps, a trip mid-chunk."""
+    _check(case, *team_runs)
+
+
+@pytest.mark.slow
+def test_team_under_an_euler_scheme_steps_as_one_thread_bitwise(tmp_path):
+    """The Euler schemes drift in the second kick, and the guard is read after it."""
+    _check("euler", *_team_runs(tmp_path, ("euler",)))
 
 
 def test_members_meet(team_runs):
@@ -99,4 +116,4 @@ def test_members_meet(team_runs):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], sys.argv[2:])

@@ -14,7 +14,7 @@ from fault_helpers import run_args, write_scene  # noqa: E402  (needs the path a
 
 @pytest.fixture(scope="session")
 def reference_run(tmp_path_factory, taichi_runtime):
-    """The fault scene run once without a fault, in this process (f64, 2 threads): the folder every
+    """The fault scene run once without a fault, in this process (f64, 1 thread): the folder every
     interrupted and resumed run must match bit for bit."""
     from taichi_dem import cli
 

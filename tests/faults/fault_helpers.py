@@ -48,7 +48,8 @@ def write_scene(folder):
 
 
 def run_args(scene, out):
-    return ["run", str(scene), "--out", str(out), "--checkpoint-every", str(CHECKPOINT_EVERY), "--threads", "2",
+    # the session's thread count (conftest.THREADS): the reference run is made in the session's process
+    return ["run", str(scene), "--out", str(out), "--checkpoint-every", str(CHECKPOINT_EVERY), "--threads", "1",
             "--quiet"]
 
 
