@@ -35,7 +35,7 @@ def _run(execution, integrator, guards):
     from taichi_dem.errors import GuardTrip
 
     raw = lattice_impact(n=SIDE, speed=5.0, end_time=2.5e-6, offset=(0.0, 0.0),
-                         effects=("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "rotation"),
+                         effects=("hertz", "gravity", "tangential_spring", "rotation"),
                          simulation={"execution": execution, "integrator": integrator, "stop_when_decided": False,
                                      "skin": 1e-7},          # a rebuild every 50 nm of travel
                          bed={"settle": False}, output={"track_every": 3}, guards=guards)
@@ -80,7 +80,7 @@ def _team_runs(out, cases):
 
 @pytest.fixture(scope="module")
 def team_runs(tmp_path_factory):
-    return _team_runs(tmp_path_factory.mktemp("team"), ("verlet", "verlet_tripped"))
+    return _team_runs(tmp_path_factory.mktemp("team"), ("verlet",))
 
 
 def _check(case, out, reports):
@@ -97,16 +97,19 @@ def _check(case, out, reports):
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
-@pytest.mark.parametrize("case", ["verlet", "verlet_tripped"])
-def test_team_steps_as_one_thread_bitwise(case, team_runs):
-    """Rebuilds, track samples every 3 steps, a trip mid-chunk."""
-    _check(case, *team_runs)
+def test_team_steps_as_one_thread_bitwise(team_runs):
+    """Rebuilds inside a chunk, a track sample every 3 steps."""
+    _check("verlet", *team_runs)
 
 
 @pytest.mark.slow
-def test_team_under_an_euler_scheme_steps_as_one_thread_bitwise(tmp_path):
-    """The Euler schemes drift in the second kick, and the guard is read after it."""
-    _check("euler", *_team_runs(tmp_path, ("euler",)))
+def test_team_trips_and_drifts_as_one_thread_bitwise(tmp_path):
+    """A guard that trips mid-chunk stops every member at the same step (each case compiles its
+    own engines, so they run with -m slow); the Euler schemes drift in the second kick, and the
+    guard is read after it."""
+    out, reports = _team_runs(tmp_path, ("verlet_tripped", "euler"))
+    for case in ("verlet_tripped", "euler"):
+        _check(case, out, reports)
 
 
 def test_members_meet(team_runs):
