@@ -3,7 +3,8 @@ one launch, with barriers between the phases; the result is the one-thread resul
 
 The team runs in a process of its own on 2 threads (`python tests/test_team.py OUT CASE...`; the
 session has one, conftest.THREADS), beside parallel mode in the same process: parallel mode
-equals serial mode on one thread bit for bit (tests/test_contact_loop.py). Its own process also
+equals serial mode on one thread bit for bit (tests/test_contact_loop.py), except after a trip in
+a drift (see CASES). Its own process also
 lets a timeout turn a barrier that never opens into a failure. A scene of 8^3 + 1 = 513 spheres
 is two slices of at least team.MIN_PER_MEMBER.
 """
@@ -18,28 +19,44 @@ import numpy as np
 import pytest
 
 HERE = Path(__file__).resolve().parent
+_ALIVE = []
 SIDE = 8
 FIELDS = ("position", "velocity", "force", "angular_velocity", "torque", "n_contacts", "max_overlap")
-# case: (integrator, guards). The tripped case's overlap guard trips in the force evaluation,
-# mid-chunk, where both modes stop alike (after a trip in the first half-kick's drift, parallel
-# mode's host loop still rebuilds the rows where serial mode does not: a difference of the modes,
-# not of the team).
-CASES = {"verlet": ("velocity_verlet", {}),                      # the guard is read after the forces
-         "verlet_tripped": ("velocity_verlet", {"max_overlap_ratio": 2e-3}),
-         "euler": ("symplectic_euler", {})}                      # ... after the drift (slow)
+# The drift case: dt 2e-9 s, the incident 10 um above the bed at 5 m/s, falling under gravity; it
+# moves (5 m/s + g t) dt per step and trips the displacement guard in a step's drift after about
+# 1 us (~500 steps), before it lands. Parallel mode's host loop goes on after such a trip where
+# serial mode stops (a difference of the modes, not of the team), so that case is checked
+# against serial mode on one thread in the same process.
+DRIFT_RATIO = (5.0 + 9.81 * 1e-6) * 2e-9 / 27e-6
+
+# case: (integrator, guards, reference mode, simulation and impact settings)
+CASES = {"verlet": ("velocity_verlet", {}, "parallel", {}, {}),        # the guard is read after the forces
+         "verlet_tripped": ("velocity_verlet", {"max_overlap_ratio": 2e-3}, "parallel", {}, {}),   # in the forces
+         "verlet_drift_tripped": ("velocity_verlet", {"max_step_displacement": DRIFT_RATIO}, "serial_alone",
+                                  {"dt": 2e-9}, {"height": 1e-5}),
+         "euler": ("symplectic_euler", {}, "parallel", {}, {})}        # ... after the drift
 
 
-def _run(execution, integrator, guards):
+def _run(execution, integrator, guards, reference, simulation, impact):
     from builders import lattice_impact
     from taichi_dem import Simulation, scene_from_dict
+    from taichi_dem.engine import engine as engine_module
     from taichi_dem.errors import GuardTrip
 
     raw = lattice_impact(n=SIDE, speed=5.0, end_time=2.5e-6, offset=(0.0, 0.0),
                          effects=("hertz", "gravity", "tangential_spring", "rotation"),
-                         simulation={"execution": execution, "integrator": integrator, "stop_when_decided": False,
-                                     "skin": 1e-7},          # a rebuild every 50 nm of travel
-                         bed={"settle": False}, output={"track_every": 3}, guards=guards)
-    sim = Simulation(scene_from_dict(raw))
+                         simulation={"execution": "serial" if execution == "serial_alone" else execution,
+                                     "integrator": integrator, "stop_when_decided": False,
+                                     "skin": 1e-7, **simulation},          # a rebuild every 50 nm of travel
+                         bed={"settle": False}, output={"track_every": 3}, guards=guards, impact=impact)
+    team_size = engine_module.team_size
+    if execution == "serial_alone":
+        engine_module.team_size = lambda n: 1
+    try:
+        sim = Simulation(scene_from_dict(raw))
+    finally:
+        engine_module.team_size = team_size
+    _ALIVE.append(sim)           # no engine goes back to the pool: the next run builds its own
     try:
         status = sim.run()["status"]
     except GuardTrip:
@@ -63,9 +80,9 @@ def main(out, cases):
     reports = {"team_size": {"large": team.team_size(2 * team.MIN_PER_MEMBER),
                              "small": team.team_size(2 * team.MIN_PER_MEMBER - 1)}}
     for case in cases:
-        for execution in ("serial", "parallel"):
-            arrays, reports[f"{case}.{execution}"] = _run(execution, *CASES[case])
-            np.savez(Path(out) / f"{case}.{execution}.npz", **arrays)
+        for execution, name in (("serial", "serial"), (CASES[case][2], "reference")):
+            arrays, reports[f"{case}.{name}"] = _run(execution, *CASES[case])
+            np.savez(Path(out) / f"{case}.{name}.npz", **arrays)
     (Path(out) / "reports.json").write_text(json.dumps(reports))
 
 
@@ -84,10 +101,12 @@ def team_runs(tmp_path_factory):
 
 
 def _check(case, out, reports):
-    team, alone = reports[f"{case}.serial"], reports[f"{case}.parallel"]
+    team, alone = reports[f"{case}.serial"], reports[f"{case}.reference"]
     assert team["team"] == 2 and alone["team"] == 1
     assert team == {**alone, "team": 2}                           # status, trip, energies
-    a, b = np.load(out / f"{case}.serial.npz"), np.load(out / f"{case}.parallel.npz")
+    a, b = np.load(out / f"{case}.serial.npz"), np.load(out / f"{case}.reference.npz")
+    if case == "verlet_drift_tripped":
+        assert team["trip"][2] == 3 and 100 < a["step"] < 1000    # the drift, mid-flight
     if case.endswith("tripped"):
         assert team["status"] == "tripped" and team["trip"][0] > 3 and len(a["tracks"]) > 3
     else:
@@ -104,11 +123,12 @@ def test_team_steps_as_one_thread_bitwise(team_runs):
 
 @pytest.mark.slow
 def test_team_trips_and_drifts_as_one_thread_bitwise(tmp_path):
-    """A guard that trips mid-chunk stops every member at the same step (each case compiles its
-    own engines, so they run with -m slow); the Euler schemes drift in the second kick, and the
-    guard is read after it."""
-    out, reports = _team_runs(tmp_path, ("verlet_tripped", "euler"))
-    for case in ("verlet_tripped", "euler"):
+    """A guard that trips mid-chunk, in the forces or in a drift, stops every member at the same
+    step (each case compiles its own engines, so they run with -m slow); the Euler schemes drift
+    in the second kick, and the guard is read after it."""
+    cases = ("verlet_tripped", "verlet_drift_tripped", "euler")
+    out, reports = _team_runs(tmp_path, cases)
+    for case in cases:
         _check(case, out, reports)
 
 

@@ -185,7 +185,8 @@ class Engine:
         needs a_0 before its first kick); FORCES: forces on the present rows; FINISH: complete a
         step stopped by a row overflow, on an engine with longer rows. Rebuilds, the step count
         and the track samples belong to the leader; the guard is read only between two barriers
-        with nothing tripping it in between, so every member takes the same branch."""
+        with nothing tripping it in between, or for trips up to the present step, so every member
+        takes the same branch."""
         team = self.team
         first, end = team.span(m)
         dt = self.dt[None]
@@ -216,8 +217,10 @@ class Engine:
                 eval_step = step + ti.static(1 if self.verlet else 0)
             self.interactions.gather_forces(dt, eval_step, first, end)
             team.sync(m)                     # partners' contact counts are read until here
-            if ti.static(self.verlet):       # the second kick trips nothing: read the guard now
-                stop = job == ADVANCE and self.guard.tripped()
+            if ti.static(self.verlet):
+                # the second kick trips nothing, but a fast member may already be in the next
+                # step's drift: only trips of this step (step + 1) and before count
+                stop = job == ADVANCE and self.guard.tripped_before(step + 2)
             self.interactions.publish_contacts(first, end)
             if stepping:
                 self.integrator.after_force(dt, damping, step + 1, first, end)

@@ -24,6 +24,12 @@ class Guard:
     def tripped(self):
         return self.key[None] != ti.i64(NO_TRIP)
 
+    @ti.func
+    def tripped_before(self, step):
+        """True if a trip was recorded at a step before `step` (later trips do not change the
+        answer: the key grows with the step)."""
+        return self.key[None] < ti.cast(step, ti.i64) * self.n * 8
+
     def decode(self):
         """(step, particle, code) of the first trip, or None."""
         key = int(self.key[None])

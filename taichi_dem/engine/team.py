@@ -10,7 +10,8 @@ size.
 
 Every branch that decides whether a thread reaches the next barrier must come out the same on
 all threads: the engine reads such a value (the guard) only between two barriers with nothing
-written to it in between.
+written to it in between, or asks only for trips up to the present step, which a member already
+in the next step cannot add to.
 
 Two facts of Taichi 1.7.4's CPU runtime shape this. A parallel range-for of 512 iterations or
 fewer ran on one thread in every block size tried (1 to 256; 2-core AMD EPYC, 2026-12-22), so the
@@ -26,7 +27,7 @@ import taichi as ti
 
 BLOCK = 512               # iterations of the launch loop per member (one pool task each)
 MIN_PER_MEMBER = 250      # particles per member below which another member costs more than it saves
-PROBE_SPINS = 1 << 26     # how long the hand-shake waits for the other members (~0.1 s)
+PROBE_SPINS = 1 << 28     # how long the hand-shake waits for the other members, at most
 
 
 @ti.data_oriented

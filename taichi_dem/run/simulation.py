@@ -377,7 +377,11 @@ class Simulation:
             self.warnings.extend(w for w in resolution_warnings(self) if w not in self.warnings)
         self.recorder = Recorder(self, out_dir, getattr(self, "_recorder_state", None))
         self.recorder.begin()
-        self.engine.warm_up(self.n_steps - self.steps_done)
+        # warm-up steps are not seen by the host loop: at most one where a check or a record
+        # falls on step 2
+        thermo = self.recorder.thermo_every if self.recorder.energy is not None else 0
+        early_stop = self.chunk <= 2 or 0 < thermo <= 2
+        self.engine.warm_up(min(self.n_steps - self.steps_done, 1 if early_stop else 2))
         self._collect_tracks()
         self.timed_from_step = self.steps_done
         step_start = time.perf_counter()

@@ -15,7 +15,8 @@ five-fold every step and the bed vibrates itself apart.
 
 Cost: one division per contact, and a square root (|v_t|) only while it slides. With
 s = 1/m* x n (1/kg), the cap m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|, compared
-squared; then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
+squared (the two comparisons can differ only within rounding of the boundary, where both forces
+are the same to rounding); then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
 """
 
 import taichi as ti
