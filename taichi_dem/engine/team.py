@@ -1,7 +1,7 @@
 """A team of CPU threads stepping a serial-mode scene inside one kernel launch.
 
-Serial mode keeps every loop of many steps in one launch, because a parallel loop costs a
-thread-pool round trip (~20 us, TAICHI.md sec. 2) and a small scene's step takes only ~100-200 us.
+Serial mode keeps every loop of many steps in one launch, because each parallel loop costs a
+wake-up of the thread pool and a small scene's step is short (README, "Execution modes").
 A team keeps that one launch and still uses T threads: the launch's one parallel loop has exactly
 T tasks, each runs the whole chunk of steps on its own slice of particles, and the phases of a
 step are separated by a spin barrier on an integer atomic. Each particle is computed by the same

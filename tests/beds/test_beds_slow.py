@@ -26,7 +26,7 @@ def case_bed(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("case") / "case.npz"
     command = [sys.executable, "-m", "taichi_dem.cli", "prepare", str(ROOT / "cases" / "random_bed_impact.toml"),
-               "--out", str(out), "--quiet", "--threads", "1"]
+               "--out", str(out), "--quiet", "--threads", "2"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     with np.load(out) as a:
