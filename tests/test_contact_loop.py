@@ -1,5 +1,6 @@
-"""The one contact loop: pair-once evaluation (serial mode) equals both-sides evaluation (parallel
-mode) bit for bit, because the owner's force, negated, is exactly what the partner computes."""
+"""The one contact loop: pair-once evaluation equals both-sides evaluation bit for bit, on one slice
+(serial mode) or many (parallel mode: pairs across slices are evaluated by both particles),
+because the owner's force, negated, is exactly what the partner computes."""
 
 import numpy as np
 import pytest
@@ -12,8 +13,12 @@ ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "
             "twisting_resistance")
 
 
-def _run(execution, effects=PAPER, end_time=1e-6):
+def _run(execution, effects=PAPER, end_time=1e-6, slices=None, monkeypatch=None):
     from taichi_dem import Simulation
+    from taichi_dem.engine import team
+
+    if slices is not None:      # parallel mode's slicing; 0: both sides evaluate each pair
+        monkeypatch.setattr(team, "parallel_slices", lambda n: slices)
 
     raw = lattice_impact(end_time=end_time, effects=effects, simulation={"execution": execution},
                          bed={"settle": False}, materials={"bronze": {"rolling_friction": 0.05}})
@@ -22,19 +27,24 @@ def _run(execution, effects=PAPER, end_time=1e-6):
 
 
 @pytest.mark.parametrize("effects", [PAPER, pytest.param(ROTATING, marks=pytest.mark.slow)], ids=["paper", "rotating"])
-def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime):
-    serial, s_serial = _run("serial", effects)
-    parallel, s_parallel = _run("parallel", effects)
-    assert s_serial["execution"] == "serial" and s_parallel["execution"] == "parallel"
-    assert np.max(serial.engine.state.max_overlap.to_numpy()) > 0.0          # contacts happened
-    names = ("position", "velocity", "force") + (("angular_velocity", "torque") if "rotation" in effects else ())
-    for name in names:
-        np.testing.assert_array_equal(getattr(serial.engine.state, name).to_numpy(),
-                                      getattr(parallel.engine.state, name).to_numpy())
-    np.testing.assert_array_equal(serial.engine.history.value.overlap_max.to_numpy(),
-                                  parallel.engine.history.value.overlap_max.to_numpy())
-    assert s_serial["energy"]["parts_final"] == s_parallel["energy"]["parts_final"]
-    _check_rows_and_history(serial.engine)
+def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime, monkeypatch):
+    both, s_both = _run("parallel", effects, slices=0, monkeypatch=monkeypatch)
+    assert not both.engine.interactions.pair_once
+    # 7 slices of 1,001 spheres: boundaries inside layers of the lattice, pairs across each
+    for execution, slices in (("serial", None), ("parallel", 7)):
+        once, s_once = _run(execution, effects, slices=slices, monkeypatch=monkeypatch)
+        assert s_once["execution"] == execution and once.engine.interactions.pair_once
+        assert np.max(once.engine.state.max_overlap.to_numpy()) > 0.0          # contacts happened
+        names = ("position", "velocity", "force", "max_overlap", "max_overlap_ratio", "n_contacts")
+        names += ("angular_velocity", "torque") if "rotation" in effects else ()
+        for name in names:
+            np.testing.assert_array_equal(getattr(once.engine.state, name).to_numpy(),
+                                          getattr(both.engine.state, name).to_numpy(), err_msg=name)
+        for f in once.engine.history.fields:
+            np.testing.assert_array_equal(getattr(once.engine.history.value, f.name).to_numpy(),
+                                          getattr(both.engine.history.value, f.name).to_numpy(), err_msg=f.name)
+        assert s_once["energy"]["parts_final"] == s_both["energy"]["parts_final"]
+        _check_rows_and_history(once.engine)
 
 
 def _check_rows_and_history(engine):

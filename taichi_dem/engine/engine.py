@@ -3,11 +3,12 @@
 Two execution modes share every `ti.func`:
 - serial (small scenes, < ~5,000 spheres): one kernel advances many steps with no thread-pool
   wake-up per loop, on one thread or on a team of them (engine/team.py: each member steps a
-  slice of the particles, with barriers between the phases), and each pair is evaluated once
-  (`interactions`, pair-once mode).
-- parallel (large scenes): one launch per phase and step, loops run on all threads, each side of
-  a pair evaluates it; under velocity Verlet the kicks of two steps share one pass where nothing
-  looks at the state between them.
+  slice of the particles, with barriers between the phases).
+- parallel (large scenes): one launch per phase and step; under velocity Verlet the kicks of two
+  steps share one pass where nothing looks at the state between them.
+On the CPU each pair is evaluated once, by slices of the particles (`interactions`: serial
+mode's team members, or a few slices per thread in parallel mode); off the CPU each side of a
+pair evaluates it.
 
 Forces are gathered per particle, never scattered with float atomics, so results are
 bit-reproducible for a given thread count. A bed with periodic sides (`period` set) wraps
@@ -62,6 +63,7 @@ class EngineConfig:
     track_buffer: int = 256        # samples held on the device between host reads
     period: tuple = ()             # (LX, LY) m of a periodic bed; () = walled
     period_origin: tuple = ()      # (x, y) m, the periodic box's lower corner
+    slices: int = 1                # parallel mode: pair-once slices (engine/interactions.py); 0: both sides
 
     def has(self, effect):
         return effect in self.effects
@@ -87,8 +89,12 @@ class Engine:
         self.walls = WallSet(walls, wall_material, real)
         self.periodic = cfg.periodic
         self.box = PeriodicBox(cfg.n, cfg.period_origin, cfg.period) if cfg.periodic else None
+        self.team = Team(cfg.n, team_size(cfg.n) if cfg.serial else 1)
+        slices = self.team                        # pair-once slices: serial mode's team members
+        if not cfg.serial:
+            slices = Team(cfg.n, cfg.slices, barrier=False) if cfg.slices > 0 else None
         self.neighbours = NeighbourList(cfg.n, cfg.capacity, cfg.skin, cfg.cell_size, cfg.grid_origin,
-                                        cfg.grid_dims, real, with_mirror=cfg.serial, box=self.box)
+                                        cfg.grid_dims, real, with_mirror=slices is not None, box=self.box)
         self.has_history = bool(history)
         self.history = ContactHistory(history, cfg.n, cfg.capacity, self.walls.n, real) if history else None
         self.guard = Guard(cfg.n)
@@ -96,12 +102,11 @@ class Engine:
         self.integrator = Integrator(cfg.integrator, self.state, self.neighbours, self.guard,
                                      cfg.max_step_displacement, self.model.has_tangential, self.model.has_rotation)
         self.interactions = Interactions(self.state, self.neighbours, self.walls, self.model, self.history,
-                                         self.guard, self.gravity, has_body_gravity, cfg.serial,
+                                         self.guard, self.gravity, has_body_gravity, slices,
                                          cfg.max_overlap_ratio, real, self.box)
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
                                   self.model.has_rotation, self.box)
         self.verlet = cfg.integrator == "velocity_verlet"
-        self.team = Team(cfg.n, team_size(cfg.n) if cfg.serial else 1)
         self.dt = ti.field(real, ())
         self.damping = ti.field(real, ())         # 1/s, settling only
         self.step = ti.field(ti.i32, ())          # steps completed
@@ -212,9 +217,7 @@ class Engine:
                     self._rebuild()
                 team.sync(m)
             proceed = not self.guard.tripped()
-            if proceed and ti.static(self.interactions.pair_once):
-                self.interactions.evaluate_pairs_once(dt, first, end)
-            team.sync(m)
+            team.sync(m)                     # every member has read the guard before any force trips it
             if not proceed:
                 break
             eval_step = step
@@ -393,8 +396,6 @@ class Engine:
         fields = {f"state.{name}": getattr(self.state, name) for name in self.state.snapshot_fields}
         for name in ("partner", "partner_count", "owned_count", "position_at_build", "needs_rebuild", "needed_capacity", "builds"):
             fields[f"neighbours.{name}"] = getattr(self.neighbours, name)
-        if self.neighbours.with_mirror:
-            fields["neighbours.mirror"] = self.neighbours.mirror
         if self.history is not None:
             fields.update(self.history.checkpoint_fields())
         if self.box is not None:
@@ -416,9 +417,15 @@ class Engine:
             elif name in self._row_shaped() and value.shape[1] != f.shape[1]:
                 value = self._widened(name, value, tuple(f.shape))
             f.from_numpy(value)
+        if self.neighbours.with_mirror:
+            self._index_pairs()
+
+    @ti.kernel
+    def _index_pairs(self):
+        self.neighbours.index_pairs()
 
     def _row_shaped(self):
-        names = {"neighbours.partner", "neighbours.mirror"}
+        names = {"neighbours.partner"}
         if self.history is not None:
             names |= set(self.history.checkpoint_fields())
         return names

@@ -6,13 +6,18 @@ s - partner_count[i]. Each particle gathers its own force (no float atomics), so
 bit-reproducible on any thread count.
 
 Two ways to evaluate pairs, chosen at compile time:
-- both sides (parallel mode): each particle evaluates every pair it is in; the two sides compute
-  the same numbers with the opposite sign.
-- pair-once (serial mode): a first pass evaluates each pair once, by its lower id (the owner),
-  into a compact record in the owner's row; the gather pass then reads the record, from the
-  owner's row or, negated, through the `mirror` index of the partner's row. The summation order
-  is the same as both-sides evaluation, and so are the results, bit for bit. In parallel mode
-  the records cost more memory traffic than the second evaluation saves (measured at 97k).
+- pair-once (on the CPU): particles are taken in slices, each slice in id order by one task. A
+  pair is evaluated when its lower id (the owner) comes; the owner writes a compact record
+  (pairs listed in owner order, `NeighbourList.owned_pair`) and the partner's half of the
+  history, and the partner, which comes later in the same slice, reads the record negated. A pair
+  whose owner lies in an earlier slice is evaluated by both of its particles, so no slice writes
+  what another reads and the slices need no barrier. The record is read a few hundred particles
+  after it is written (the partner's id distance in a lattice or a cell-ordered bed), while it is
+  still in cache.
+- both sides (off the CPU, where a few serial slices would waste the device): each particle
+  evaluates every pair it is in.
+The two sides of a pair compute the same numbers with the opposite sign, so both ways give the
+same results, bit for bit, on any slicing.
 """
 
 import taichi as ti
@@ -21,11 +26,12 @@ from ..physics.effects.gravity import Gravity
 from ..physics.effects.rotation import SolidSphere
 from .geometry import Geometry
 from .integrate import TRIP_OVERLAP
+from .team import BLOCK as SLICE_BLOCK
 
 
 @ti.data_oriented
 class Interactions:
-    def __init__(self, state, neighbours, walls, model, history, guard, gravity, has_gravity, pair_once,
+    def __init__(self, state, neighbours, walls, model, history, guard, gravity, has_gravity, slices,
                  max_overlap_ratio, real, box=None):
         self.state = state
         self.neighbours = neighbours
@@ -38,7 +44,8 @@ class Interactions:
         self.gravity = gravity                  # 0-d vector field, m/s^2 (runtime value)
         self.has_gravity = has_gravity
         self.has_contacts = model.has_contacts
-        self.pair_once = pair_once and model.has_contacts
+        self.slices = slices                    # engine.team.Team whose slices evaluate pairs once, or None
+        self.pair_once = slices is not None and model.has_contacts
         self.has_rotation = model.has_rotation
         self.geometry = Geometry(state, walls, real, model.has_rotation, box)
         self.box = box                          # engine.periodic.PeriodicBox, or None (walled)
@@ -54,7 +61,7 @@ class Interactions:
                 members["couple"] = ti.math.vec3       # rolling + twisting torque on the owner (N m)
             if self.has_history:
                 members["ended"] = real
-            self.record = ti.types.struct(**members).field(shape=(self.n, neighbours.capacity))
+            self.record = ti.types.struct(**members).field(shape=neighbours.max_pairs)
 
     # ------------------------------------------------------------------ one contact
     @ti.func
@@ -113,46 +120,39 @@ class Interactions:
 
     # ------------------------------------------------------------------ forces
     @ti.func
-    def evaluate_pairs_once(self, dt, first, end):
-        """Pair-once mode, first pass: every pair owned by particles first..end-1, into the
-        owner's record (writes only the owner's records and the pair's history)."""
-        for i in range(first, end):
-            x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
-            for k in range(self.neighbours.owned_count[i]):
-                j = self.neighbours.partner[i, k]
-                geom = self.geometry.pair(i, j, x_i, v_i, r_i, inverse_mass_i)
-                shares = ti.max(contacts_i, self.state.n_contacts[j], 1)
-                touching, f, f_t, couple, h, ended = self._evaluate(geom, mat_i, self.state.material[j], shares,
-                                                                 self._history(i, k), dt)
-                if ti.static(self.has_history):
-                    self.history.value[i, k] = h
-                    self.history.value[j, self.neighbours.mirror[i, k]] = self.history.mirrored(h)
-                ratio = 0.0
-                if touching:
-                    ratio = geom.overlap / geom.reduced_radius
-                self.record.force[i, k] = f
-                self.record.overlap[i, k] = geom.overlap
-                self.record.ratio[i, k] = ratio
-                self.record.touching[i, k] = ti.cast(touching, ti.i32)
-                if ti.static(self.model.has_tangential):
-                    self.record.tangential[i, k] = f_t
-                if ti.static(self.has_rotation):
-                    self.record.spin[i, k] = geom.normal.cross(f_t)
-                    self.record.couple[i, k] = couple
-                if ti.static(self.has_history):
-                    self.record.ended[i, k] = ended
+    def evaluate_forces(self, dt, eval_step):
+        """Force on every particle (N), its tangential part, contact counts and peaks: in
+        pair-once mode one task per slice (the launch loop of `engine.team`), else a parallel loop."""
+        if ti.static(self.pair_once):
+            ti.loop_config(block_dim=SLICE_BLOCK)
+            for g in range(self.slices.launch_size):
+                m = self.slices.member(g)
+                if m >= 0:
+                    first, end = self.slices.span(m)
+                    self.gather_forces(dt, eval_step, first, end)
+        else:
+            self.gather_forces(dt, eval_step, 0, self.n)
 
     @ti.func
-    def evaluate_forces(self, dt, eval_step):
-        """Force on every particle (N), its tangential part, contact counts and peaks."""
-        if ti.static(self.pair_once):
-            self.evaluate_pairs_once(dt, 0, self.n)
-        self.gather_forces(dt, eval_step, 0, self.n)
+    def _write_record(self, i, k, geom, touching, ratio, f, f_t, couple, ended):
+        """The owner i's evaluation of its k-th pair, for the partner to read."""
+        p = self.neighbours.owned_pair(i, k)
+        self.record.force[p] = f
+        self.record.overlap[p] = geom.overlap
+        self.record.ratio[p] = ratio
+        self.record.touching[p] = ti.cast(touching, ti.i32)
+        if ti.static(self.model.has_tangential):
+            self.record.tangential[p] = f_t
+        if ti.static(self.has_rotation):
+            self.record.spin[p] = geom.normal.cross(f_t)
+            self.record.couple[p] = couple
+        if ti.static(self.has_history):
+            self.record.ended[p] = ended
 
     @ti.func
     def gather_forces(self, dt, eval_step, first, end):
         """Force on particles first..end-1 (N), its tangential part, contact counts and peaks; in
-        pair-once mode after every pair's record is written."""
+        pair-once mode one slice, in id order."""
         for i in range(first, end):
             x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
             force = ti.math.vec3(0.0, 0.0, 0.0)
@@ -177,37 +177,38 @@ class Interactions:
                     e = 0.0
                     evaluate_here = True
                     if ti.static(self.pair_once):
-                        evaluate_here = s >= count_i
-                        if s < count_i:
-                            sign = 1.0
-                            owner, k = i, s
-                            if s >= owned_i:
-                                sign = -1.0
-                                owner, k = self.neighbours.partner[i, s], self.neighbours.mirror[i, s]
-                            rec = self.record[owner, k]
+                        # a lower partner in this slice came earlier and left its record
+                        if owned_i <= s < count_i and self.neighbours.partner[i, s] >= first:
+                            evaluate_here = False
+                            rec = self.record[self.neighbours.mirrored_pair(i, s)]
                             touching = rec.touching != 0
-                            f = sign * rec.force
+                            f = -rec.force
                             if ti.static(self.model.has_tangential):
-                                f_t = sign * rec.tangential
+                                f_t = -rec.tangential
                             if ti.static(self.has_history):
                                 e = 0.5 * rec.ended
                             overlap = rec.overlap
                             ratio = rec.ratio
                             if ti.static(self.has_rotation):
-                                tau = SolidSphere.pair_arm(r_i, overlap) * rec.spin + sign * rec.couple
+                                tau = SolidSphere.pair_arm(r_i, overlap) * rec.spin - rec.couple
                     if evaluate_here:
                         geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, x_i, v_i, r_i,
                                                                          inverse_mass_i, contacts_i)
                         touching, f, f_t, couple, h, e = self._evaluate(geom, mat_i, mat_b, shares,
                                                                      self._history(i, col), dt)
+                        overlap = geom.overlap
+                        if touching:
+                            ratio = geom.overlap / geom.reduced_radius
+                        if ti.static(self.pair_once):
+                            if s < owned_i and j < end:          # its partner comes later in this slice
+                                self._write_record(i, s, geom, touching, ratio, f, f_t, couple, e)
+                                if ti.static(self.has_history):
+                                    self.history.value[j, self.neighbours.mirror[i, s]] = self.history.mirrored(h)
                         e *= share
                         if ti.static(self.has_rotation):
                             tau = geom.arm * geom.normal.cross(f_t) + couple
                         if ti.static(self.has_history):
                             self.history.value[i, col] = h
-                        overlap = geom.overlap
-                        if touching:
-                            ratio = geom.overlap / geom.reduced_radius
                     force += f
                     tangential += f_t
                     torque += tau

@@ -13,8 +13,9 @@ wraps positions into the box just before each build, and separations take the mi
 Order is deterministic: particles are binned by a serial counting sort in id order and cells are
 visited in a fixed order, so a row lists its partners in the same order on any thread count.
 A row lists the partners with a higher id first (`owned_count[i]` of them: i owns those pairs),
-then the lower ones; `mirror[i, k]` (pair-once mode) is where i stands in the row of its k-th
-partner.
+then the lower ones. For pair-once evaluation, `mirror[i, k]` is where i stands in the row of its
+k-th partner and `owned_start[i]` is where i's owned pairs begin in a list of all pairs in owner
+order (a prefix sum of `owned_count`).
 
 Rows have a fixed capacity. A build that needs more records the length it needed; the engine
 then stops before using the rows, and the run continues on an engine with longer rows (see
@@ -52,6 +53,8 @@ class NeighbourList:
         self.owned_count = ti.field(ti.i32, n)        # the row's first entries: partners j > i
         if with_mirror:
             self.mirror = ti.field(ti.i32, (n, capacity))
+            self.owned_start = ti.field(ti.i32, n + 1)
+            self.max_pairs = max(1, n * capacity // 2)    # each pair fills two row entries
         self.position_at_build = ti.Vector.field(3, real, n)
         self.needs_rebuild = ti.field(ti.i32, ())
         self.needed_capacity = ti.field(ti.i32, ())    # largest row length asked for at any build
@@ -124,14 +127,23 @@ class NeighbourList:
             ti.atomic_max(self.needed_capacity[None], count)
             self.position_at_build[i] = x_i
         if ti.static(self.with_mirror):
-            for i in range(self.n):
-                for k in range(self.partner_count[i]):
-                    j = self.partner[i, k]
-                    for m in range(self.partner_count[j]):
-                        if self.partner[j, m] == i:
-                            self.mirror[i, k] = m
+            self.index_pairs()
         self.needs_rebuild[None] = 0
         self.builds[None] += 1
+
+    @ti.func
+    def index_pairs(self):
+        """`mirror` and `owned_start` from the rows (at each build, and after rows are loaded)."""
+        for i in range(self.n):
+            for k in range(self.partner_count[i]):
+                j = self.partner[i, k]
+                for m in range(self.partner_count[j]):
+                    if self.partner[j, m] == i:
+                        self.mirror[i, k] = m
+        for _ in range(1):
+            self.owned_start[0] = 0
+            for i in range(self.n):
+                self.owned_start[i + 1] = self.owned_start[i] + self.owned_count[i]
 
     def brute_force_pairs(self, position, radius):
         """All pairs within reach, O(N^2) on the host: the reference for tests."""
@@ -139,6 +151,16 @@ class NeighbourList:
         reach = radius[:, None] + radius[None, :] + self.skin
         i, j = np.nonzero((d < reach) & ~np.eye(len(radius), dtype=bool))
         return set(zip(i.tolist(), j.tolist()))
+
+    @ti.func
+    def owned_pair(self, i, k):
+        """Index, in the list of all pairs, of i's k-th partner (k < owned_count[i])."""
+        return self.owned_start[i] + k
+
+    @ti.func
+    def mirrored_pair(self, i, s):
+        """Index of the pair of i with its s-th partner, a lower id that owns it."""
+        return self.owned_start[self.partner[i, s]] + self.mirror[i, s]
 
     def pairs(self):
         partner = self.partner.to_numpy()

@@ -32,10 +32,13 @@ PROBE_SPINS = 1 << 28     # how long the hand-shake waits for the other members,
 
 @ti.data_oriented
 class Team:
-    def __init__(self, n, size):
+    """Members 0..size-1 of one launch, each with its slice of the particles; `sync` is the
+    barrier (parallel mode uses the slices alone, with barrier=False: no member waits)."""
+
+    def __init__(self, n, size, barrier=True):
         self.n = n
         self.size = size
-        if size > 1:
+        if size > 1 and barrier:
             self.arrived = ti.field(ti.i64, ())           # barrier arrivals since the engine was made
             self.generation = ti.field(ti.i64, size)      # barriers each member has passed
 
@@ -105,3 +108,15 @@ def team_size(n):
     while size > 1 and not _members_meet(size):
         size -= 1
     return size
+
+
+SLICES_PER_THREAD = 2     # parallel mode's pair-once slices per CPU thread (engine/interactions.py)
+
+
+def parallel_slices(n):
+    """Pair-once slices of a parallel-mode scene on the CPU: a few per thread, so that a thread
+    slowed by other load does not hold up the rest (a pair across two slices is evaluated by
+    both of its particles, so fewer slices mean less work)."""
+    from taichi.lang import impl
+
+    return max(1, min(n, SLICES_PER_THREAD * int(impl.current_cfg().cpu_max_num_threads)))

@@ -49,7 +49,6 @@ FRICTION = "state.friction_force"                         # (n, 3), only with a 
 ROTATION_VECTORS = ("state.angular_velocity", "state.torque")   # (n, 3), only with rotation
 ROTATION_REALS = ("state.inverse_inertia",)                      # (n,), only with rotation
 PARTNER = "neighbours.partner"                            # (n, capacity) int32
-MIRROR = "neighbours.mirror"                              # (n, capacity) int32, serial (pair-once) runs only
 HISTORY_PREFIX = "history."                               # one (n, capacity + walls) array per history field
 GUARD = "guard.key"                                       # () int64
 IMAGE = "periodic.image"                                  # (n, 2) int32, periodic beds only: periods crossed
@@ -216,8 +215,6 @@ def _check_arrays(path, arrays):
     check(GRAVITY, (3,), real)
     if FRICTION in arrays:
         check(FRICTION, (n, 3), real)
-    if MIRROR in arrays:
-        check(MIRROR, (n, capacity), np.int32)
     if IMAGE in arrays:
         check(IMAGE, (n, 2), np.int32)
     present = [key in arrays for key in (*ROTATION_VECTORS, *ROTATION_REALS)]
@@ -249,8 +246,6 @@ def _check_arrays(path, arrays):
     owned = arrays["neighbours.owned_count"]
     if np.any(owned < 0) or np.any(owned > count):
         bad("neighbours.owned_count", "holds a count outside 0..partner_count")
-    if MIRROR in arrays and (np.any((arrays[MIRROR] < 0)[used]) or np.any((arrays[MIRROR] >= capacity)[used])):
-        bad(MIRROR, f"holds a row index outside 0..{capacity - 1}")
     if np.any(arrays["state.material"] < 0):
         bad("state.material", "holds a negative material index")
     if int(arrays["step"]) < 0:

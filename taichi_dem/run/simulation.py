@@ -63,6 +63,7 @@ class Simulation:
         self.n_steps = max(int(math.ceil(sim.end_time / self.dt * (1.0 - 1e-12))), 1)
         runtime.init(sim.precision, threads, arch)
         from ..engine import pool
+        from ..engine import team
         from ..engine.engine import EngineConfig
 
         skin, capacity = skin_and_capacity(sim, asm.position, asm.radius, self.period,
@@ -79,7 +80,8 @@ class Simulation:
             n_materials=len(asm.materials), max_overlap_ratio=scene.guards.max_overlap_ratio,
             max_step_displacement=scene.guards.max_step_displacement, n_tracked=len(self.tracked_names),
             track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)),
-            period=self.period.period if self.period else (), period_origin=self.period.origin if self.period else ())
+            period=self.period.period if self.period else (), period_origin=self.period.origin if self.period else (),
+            slices=team.parallel_slices(asm.n) if arch == "cpu" else 0)
         engine = pool.acquire(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects), owner=self)
         engine.state.load(asm.position, asm.velocity, asm.radius, asm.mass, asm.fixed, asm.material_index,
                           asm.angular_velocity)

@@ -16,7 +16,10 @@ import pytest
 from builders import lattice_impact
 from taichi_dem import scene_from_dict
 
-RECORDED = {"serial": "8495e7dc59cfbbdf", "parallel": "b3e7054a8988384a"}
+# Serial mode's digest was 8495e7dc59cfbbdf while its snapshot held the pair-once mirror index; the
+# index is now rebuilt from the rows on restore and no longer saved, and the rest of serial mode's
+# state hashes to the digest recorded for parallel mode: the two modes' fields are the same bits.
+RECORDED = {"serial": "b3e7054a8988384a", "parallel": "b3e7054a8988384a"}
 
 
 def digest(execution):
