@@ -13,12 +13,14 @@ ROTATING = ("hertz", "gravity", "plasticity", "adhesion", "tangential_spring", "
             "twisting_resistance")
 
 
-def _run(execution, effects=PAPER, end_time=1e-6, slices=None, monkeypatch=None):
+def _run(execution, effects=PAPER, end_time=1e-6, slices=None, ring=None, monkeypatch=None):
     from taichi_dem import Simulation
     from taichi_dem.engine import team
 
     if slices is not None:      # parallel mode's slicing; 0: both sides evaluate each pair
         monkeypatch.setattr(team, "parallel_slices", lambda n: slices)
+    if ring is not None:        # records kept per slice
+        monkeypatch.setattr(team, "PAIR_RING", ring)
 
     raw = lattice_impact(end_time=end_time, effects=effects, simulation={"execution": execution},
                          bed={"settle": False}, materials={"bronze": {"rolling_friction": 0.05}})
@@ -30,9 +32,11 @@ def _run(execution, effects=PAPER, end_time=1e-6, slices=None, monkeypatch=None)
 def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime, monkeypatch):
     both, s_both = _run("parallel", effects, slices=0, monkeypatch=monkeypatch)
     assert not both.engine.interactions.pair_once
-    # 7 slices of 1,001 spheres: boundaries inside layers of the lattice, pairs across each
-    for execution, slices in (("serial", None), ("parallel", 7)):
-        once, s_once = _run(execution, effects, slices=slices, monkeypatch=monkeypatch)
+    # 3 slices of the 28 spheres: boundaries inside layers of the lattice, pairs across each; a
+    # ring of 8 records: partners up to 24 records after their owner, the farther ones evaluated
+    # by both particles
+    for execution, slices, ring in (("serial", None, None), ("parallel", 3, 8)):
+        once, s_once = _run(execution, effects, slices=slices, ring=ring, monkeypatch=monkeypatch)
         assert s_once["execution"] == execution and once.engine.interactions.pair_once
         assert np.max(once.engine.state.max_overlap.to_numpy()) > 0.0          # contacts happened
         names = ("position", "velocity", "force", "max_overlap", "max_overlap_ratio", "n_contacts")

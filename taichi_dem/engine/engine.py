@@ -35,7 +35,7 @@ from . import pool
 from .pair_table import PairTable
 from .periodic import PeriodicBox
 from .state import ENERGY_PARTS, ParticleState
-from .team import BLOCK as TEAM_BLOCK, Team, team_size
+from .team import BLOCK as TEAM_BLOCK, PAIR_RING, Team, team_size
 from .tracks import TrackBuffer
 from .walls import WallSet
 
@@ -64,6 +64,7 @@ class EngineConfig:
     period: tuple = ()             # (LX, LY) m of a periodic bed; () = walled
     period_origin: tuple = ()      # (x, y) m, the periodic box's lower corner
     slices: int = 1                # parallel mode: pair-once slices (engine/interactions.py); 0: both sides
+    ring: int = PAIR_RING          # pair-once records kept per slice (a power of 2; engine/interactions.py)
 
     def has(self, effect):
         return effect in self.effects
@@ -102,7 +103,7 @@ class Engine:
         self.integrator = Integrator(cfg.integrator, self.state, self.neighbours, self.guard,
                                      cfg.max_step_displacement, self.model.has_tangential, self.model.has_rotation)
         self.interactions = Interactions(self.state, self.neighbours, self.walls, self.model, self.history,
-                                         self.guard, self.gravity, has_body_gravity, slices,
+                                         self.guard, self.gravity, has_body_gravity, slices, cfg.ring,
                                          cfg.max_overlap_ratio, real, self.box)
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
                                   self.model.has_rotation, self.box)
@@ -223,7 +224,7 @@ class Engine:
             eval_step = step
             if stepping:
                 eval_step = step + ti.static(1 if self.verlet else 0)
-            self.interactions.gather_forces(dt, eval_step, first, end)
+            self.interactions.gather_forces(dt, eval_step, m)
             team.sync(m)                     # partners' contact counts are read until here
             if ti.static(self.verlet):
                 # the second kick trips nothing, but a fast member may already be in the next

@@ -7,13 +7,14 @@ bit-reproducible on any thread count.
 
 Two ways to evaluate pairs, chosen at compile time:
 - pair-once (on the CPU): particles are taken in slices, each slice in id order by one task. A
-  pair is evaluated when its lower id (the owner) comes; the owner writes a compact record
-  (pairs listed in owner order, `NeighbourList.owned_pair`) and the partner's half of the
-  history, and the partner, which comes later in the same slice, reads the record negated. A pair
-  whose owner lies in an earlier slice is evaluated by both of its particles, so no slice writes
-  what another reads and the slices need no barrier. The record is read a few hundred particles
-  after it is written (the partner's id distance in a lattice or a cell-ordered bed), while it is
-  still in cache.
+  pair is evaluated when its lower id (the owner) comes; the owner writes a compact record and
+  the partner's half of the history, and the partner, which comes later in the same slice, reads
+  the record negated. A pair whose owner lies in an earlier slice is evaluated by both of its
+  particles, so no slice writes what another reads and the slices need no barrier. Records live
+  in a ring per slice (`ring` records, a power of 2): pairs are numbered in owner order
+  (`NeighbourList.owned_pair`) and pair p sits at p mod ring, so a record is overwritten in
+  cache rather than sent to memory once read; a pair whose partner comes after `ring` further
+  records (ids far apart) is evaluated by both particles too.
 - both sides (off the CPU, where a few serial slices would waste the device): each particle
   evaluates every pair it is in.
 The two sides of a pair compute the same numbers with the opposite sign, so both ways give the
@@ -31,7 +32,7 @@ from .team import BLOCK as SLICE_BLOCK
 
 @ti.data_oriented
 class Interactions:
-    def __init__(self, state, neighbours, walls, model, history, guard, gravity, has_gravity, slices,
+    def __init__(self, state, neighbours, walls, model, history, guard, gravity, has_gravity, slices, ring,
                  max_overlap_ratio, real, box=None):
         self.state = state
         self.neighbours = neighbours
@@ -61,7 +62,9 @@ class Interactions:
                 members["couple"] = ti.math.vec3       # rolling + twisting torque on the owner (N m)
             if self.has_history:
                 members["ended"] = real
-            self.record = ti.types.struct(**members).field(shape=neighbours.max_pairs)
+            # a ring per slice, no longer than all pairs (a power of 2: p mod ring is a mask)
+            self.ring = min(ring, 1 << (neighbours.max_pairs - 1).bit_length())
+            self.record = ti.types.struct(**members).field(shape=slices.size * self.ring)
 
     # ------------------------------------------------------------------ one contact
     @ti.func
@@ -128,15 +131,20 @@ class Interactions:
             for g in range(self.slices.launch_size):
                 m = self.slices.member(g)
                 if m >= 0:
-                    first, end = self.slices.span(m)
-                    self.gather_forces(dt, eval_step, first, end)
+                    self.gather_forces(dt, eval_step, m)
         else:
-            self.gather_forces(dt, eval_step, 0, self.n)
+            self.gather_forces(dt, eval_step, -1)
 
     @ti.func
-    def _write_record(self, i, k, geom, touching, ratio, f, f_t, couple, ended):
-        """The owner i's evaluation of its k-th pair, for the partner to read."""
-        p = self.neighbours.owned_pair(i, k)
+    def _shared(self, p, partner, end):
+        """Whether the record of pair p, owned by a particle of this slice, is read by its partner
+        (a higher id): the partner is in this slice and comes before the ring wraps round to p."""
+        return partner < end and self.neighbours.owned_start[partner + 1] - p <= ti.static(self.ring)
+
+    @ti.func
+    def _write_record(self, base, p, geom, touching, ratio, f, f_t, couple, ended):
+        """The owner's evaluation of pair p, for the partner to read."""
+        p = base + (p & ti.static(self.ring - 1))
         self.record.force[p] = f
         self.record.overlap[p] = geom.overlap
         self.record.ratio[p] = ratio
@@ -150,9 +158,14 @@ class Interactions:
             self.record.ended[p] = ended
 
     @ti.func
-    def gather_forces(self, dt, eval_step, first, end):
-        """Force on particles first..end-1 (N), its tangential part, contact counts and peaks; in
-        pair-once mode one slice, in id order."""
+    def gather_forces(self, dt, eval_step, m):
+        """Force on the particles of slice m (N; m = -1: all of them), its tangential part, contact
+        counts and peaks; in pair-once mode in id order."""
+        first, end = 0, self.n
+        base = 0                                    # slice m's ring of records
+        if ti.static(self.pair_once):
+            first, end = self.slices.span(m)
+            base = m * ti.static(self.ring)
         for i in range(first, end):
             x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
             force = ti.math.vec3(0.0, 0.0, 0.0)
@@ -177,10 +190,13 @@ class Interactions:
                     e = 0.0
                     evaluate_here = True
                     if ti.static(self.pair_once):
-                        # a lower partner in this slice came earlier and left its record
+                        # a lower partner of this slice came earlier; its record is still in the ring
+                        p = 0
                         if owned_i <= s < count_i and self.neighbours.partner[i, s] >= first:
-                            evaluate_here = False
-                            rec = self.record[self.neighbours.mirrored_pair(i, s)]
+                            p = self.neighbours.mirrored_pair(i, s)
+                            evaluate_here = self.neighbours.owned_start[i + 1] - p > ti.static(self.ring)
+                        if not evaluate_here:
+                            rec = self.record[base + (p & ti.static(self.ring - 1))]
                             touching = rec.touching != 0
                             f = -rec.force
                             if ti.static(self.model.has_tangential):
@@ -200,8 +216,9 @@ class Interactions:
                         if touching:
                             ratio = geom.overlap / geom.reduced_radius
                         if ti.static(self.pair_once):
-                            if s < owned_i and j < end:          # its partner comes later in this slice
-                                self._write_record(i, s, geom, touching, ratio, f, f_t, couple, e)
+                            p = self.neighbours.owned_pair(i, s)
+                            if s < owned_i and self._shared(p, j, end):
+                                self._write_record(base, p, geom, touching, ratio, f, f_t, couple, e)
                                 if ti.static(self.has_history):
                                     self.history.value[j, self.neighbours.mirror[i, s]] = self.history.mirrored(h)
                         e *= share

@@ -111,6 +111,10 @@ def team_size(n):
 
 
 SLICES_PER_THREAD = 2     # parallel mode's pair-once slices per CPU thread (engine/interactions.py)
+# Pair-once records kept per slice (a power of 2). In a 46^3 lattice a partner comes up to ~6,300
+# records after its owner: 2^13 records of 72 bytes (590 kB per slice) were faster there than
+# 2^14 or a ring as long as all pairs (in-process A/B, 2-core AMD EPYC, 2026-12-22).
+PAIR_RING = 1 << 13
 
 
 def parallel_slices(n):

@@ -81,7 +81,7 @@ class Simulation:
             max_step_displacement=scene.guards.max_step_displacement, n_tracked=len(self.tracked_names),
             track_every=out.track_every, track_buffer=max(256, -(-self.chunk // out.track_every)),
             period=self.period.period if self.period else (), period_origin=self.period.origin if self.period else (),
-            slices=team.parallel_slices(asm.n) if arch == "cpu" else 0)
+            slices=team.parallel_slices(asm.n) if arch == "cpu" else 0, ring=team.PAIR_RING)
         engine = pool.acquire(cfg, asm.walls, asm.wall_material_index, mix(asm.materials, sim.effects), owner=self)
         engine.state.load(asm.position, asm.velocity, asm.radius, asm.mass, asm.fixed, asm.material_index,
                           asm.angular_velocity)
