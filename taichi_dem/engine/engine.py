@@ -174,14 +174,8 @@ class Engine:
             self._forces_and_kick()
 
     @ti.func
-    def _forces(self, eval_step):
-        """Parallel mode: every particle's forces, then the contact counts they were taken with."""
-        self.interactions.evaluate_forces(self.dt[None], eval_step)
-        self.interactions.publish_contacts(0, self.n)
-
-    @ti.func
     def _forces_and_kick(self):
-        self._forces(self._eval_step())
+        self.interactions.evaluate_forces(self.dt[None], self._eval_step())
         self.integrator.after_force(self.dt[None], self.damping[None], self.step[None] + 1, 0, self.n)
         self.step[None] += 1
         self.tracks.sample(self.step[None])
@@ -230,7 +224,9 @@ class Engine:
                 # the second kick trips nothing, but a fast member may already be in the next
                 # step's drift: only trips of this step (step + 1) and before count
                 stop = job == ADVANCE and self.guard.tripped_before(step + 2)
-            self.interactions.publish_contacts(first, end)
+            # two ifs, not if/else: with `else` this kernel never returned under Taichi 1.7.4
+            if not stepping:
+                self.integrator.publish_contacts(first, end)
             if stepping:
                 self.integrator.after_force(dt, damping, step + 1, first, end)
                 step += 1
@@ -289,7 +285,7 @@ class Engine:
         forces, then its second half-kick and the next step's half-kick and drift in one pass
         (one pass less over the particles' state). A trip in the forces stops before the next
         step, as `force_and_after_parallel` does."""
-        self._forces(self._eval_step())
+        self.interactions.evaluate_forces(self.dt[None], self._eval_step())
         self.opened[None] = ti.cast(not self.guard.tripped(), ti.i32)
         self.integrator.after_force_and_before_next(self.dt[None], self.damping[None], self.step[None] + 1,
                                                     self.opened[None], 0, self.n)
@@ -297,7 +293,8 @@ class Engine:
 
     @ti.kernel
     def _forces_parallel(self):
-        self._forces(self.step[None])
+        self.interactions.evaluate_forces(self.dt[None], self.step[None])
+        self.integrator.publish_contacts(0, self.n)
 
     def evaluate_forces(self):
         """Forces on the present rows at the current step (after a change of state from the host)."""

@@ -107,9 +107,21 @@ class Integrator:
                 self._open(i, dt, step)
 
     @ti.func
-    def after_force(self, dt, damping, step, first, end):
-        """Second half of a step for particles first..end-1."""
+    def _publish(self, i):
+        self.state.n_contacts[i] = self.state.contacts_counted[i]
+
+    @ti.func
+    def publish_contacts(self, first, end):
+        """The contact counts of the last force evaluation become the ones partners read (after
+        every particle's forces; the passes after the forces do it on their way)."""
         for i in range(first, end):
+            self._publish(i)
+
+    @ti.func
+    def after_force(self, dt, damping, step, first, end):
+        """Second half of a step for particles first..end-1, and their contact counts published."""
+        for i in range(first, end):
+            self._publish(i)
             self._close(i, dt, damping, step)
 
     @ti.func
@@ -117,6 +129,7 @@ class Integrator:
         """Velocity Verlet: the second half of step `step` and, when go_on, the first half of the
         next, in one pass over the particles (each particle's numbers as in two passes)."""
         for i in range(first, end):
+            self._publish(i)
             self._close(i, dt, damping, step)
             if go_on:
                 self._open(i, dt, step + 1)

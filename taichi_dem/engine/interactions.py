@@ -246,7 +246,8 @@ class Interactions:
     @ti.func
     def _record_contacts(self, i, contacts, peak, peak_ratio, eval_step):
         # n_contacts keeps the previous evaluation's counts until every particle has been
-        # evaluated (partners read them for the friction cap); `publish_contacts` then copies.
+        # evaluated (partners read them for the friction cap); the integrator's pass after the
+        # forces then copies them (`Integrator.publish_contacts`).
         before = self.state.n_contacts[i]
         if contacts > 0 and before == 0 and self.state.first_contact_step[i] < 0:
             self.state.first_contact_step[i] = eval_step
@@ -257,11 +258,6 @@ class Interactions:
         self.state.max_overlap_ratio[i] = ti.max(self.state.max_overlap_ratio[i], peak_ratio)
         if peak_ratio > self.max_overlap_ratio:
             self.guard.trip(eval_step, i, TRIP_OVERLAP)
-
-    @ti.func
-    def publish_contacts(self, first, end):
-        for i in range(first, end):
-            self.state.n_contacts[i] = self.state.contacts_counted[i]
 
     # ------------------------------------------------------------------ energy
     @ti.func
