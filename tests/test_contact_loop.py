@@ -34,8 +34,10 @@ def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime, monkeypatc
     assert not both.engine.interactions.pair_once
     # 3 slices of the 28 spheres: boundaries inside layers of the lattice, pairs across each; a
     # ring of 8 records: partners up to 24 records after their owner, the farther ones evaluated
-    # by both particles
-    for execution, slices, ring in (("serial", None, None), ("parallel", 3, 8)):
+    # by both particles. Serial mode runs the same code on one slice (here with -m slow; its
+    # team equals parallel mode in tests/test_team.py, and its digest in test_walled_unchanged).
+    runs = [("parallel", 3, 8)] + ([("serial", None, None)] if "rotation" in effects else [])
+    for execution, slices, ring in runs:
         once, s_once = _run(execution, effects, slices=slices, ring=ring, monkeypatch=monkeypatch)
         assert s_once["execution"] == execution and once.engine.interactions.pair_once
         assert np.max(once.engine.state.max_overlap.to_numpy()) > 0.0          # contacts happened

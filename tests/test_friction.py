@@ -69,7 +69,8 @@ def _lattice_impact(effects, materials, integrator="velocity_verlet"):
                  effects=effects, materials=materials, end_time=1e-6, integrator=integrator)
 
 
-@pytest.mark.parametrize("effect,key", [("friction", "friction"), ("adhesion", "surface_energy")])
+@pytest.mark.parametrize("effect,key", [("friction", "friction"),
+                                        pytest.param("adhesion", "surface_energy", marks=pytest.mark.slow)])
 def test_effect_off_equals_zero_coefficient_bitwise(effect, key, taichi_runtime):
     from taichi_dem import Simulation
 

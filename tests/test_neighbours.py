@@ -81,11 +81,18 @@ def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, taichi_runt
     (plastic history carried across the growth included)."""
     from taichi_dem import Simulation
 
-    short, long_ = Simulation(_three_spheres(1, start_gap)), Simulation(_three_spheres(8, start_gap))
-    s_short, s_long = short.run(), long_.run()
+    # long rows: the 2 partners the row needs, from the start; that engine is free again when the
+    # short run grows its rows to 2, so the grown engine is the same one, reset (one compile less)
+    long_ = Simulation(_three_spheres(2, start_gap))
+    s_long = long_.run()
+    position, velocity = long_.engine.state.position.to_numpy(), long_.engine.state.velocity.to_numpy()
+    del long_
+    short = Simulation(_three_spheres(1, start_gap))
+    s_short = short.run()
     assert s_short["status"] == "ok"
     assert s_short["neighbours"]["grown_from"] == [1] and s_long["neighbours"]["grown_from"] == []
+    assert short.engine.cfg.capacity == 2
     assert np.max(short.engine.state.max_overlap.to_numpy()) > 0.0        # the spheres did collide
-    np.testing.assert_array_equal(short.engine.state.position.to_numpy(), long_.engine.state.position.to_numpy())
-    np.testing.assert_array_equal(short.engine.state.velocity.to_numpy(), long_.engine.state.velocity.to_numpy())
+    np.testing.assert_array_equal(short.engine.state.position.to_numpy(), position)
+    np.testing.assert_array_equal(short.engine.state.velocity.to_numpy(), velocity)
     assert s_short["energy"]["dissipated"] == s_long["energy"]["dissipated"] > 0.0

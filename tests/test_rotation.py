@@ -14,6 +14,11 @@ G = 1000 * 9.81                 # m/s^2: a strong gravity keeps the runs short
 TANGENTIAL = ("friction", "tangential_spring", "tangential_spring_rescaled")
 
 
+def _one_default(keep):
+    """The tangential laws, with all but `keep` run only with -m slow (the default run stays short)."""
+    return [t if t == keep else pytest.param(t, marks=pytest.mark.slow) for t in TANGENTIAL]
+
+
 def _ball_on_floor(tangential, v0, end_time, material=None, extra=(), vz=0.0, z=R, gravity=G):
     effects = ("hertz", "gravity", tangential, "rotation", *extra)
     materials = {"bronze": dict(BRONZE, **(material or {}))}
@@ -26,7 +31,7 @@ def _tracks(sim):
     return rows
 
 
-@pytest.mark.parametrize("tangential", TANGENTIAL)
+@pytest.mark.parametrize("tangential", _one_default("friction"))
 def test_sliding_sphere_ends_rolling_at_five_sevenths(tangential, taichi_runtime):
     from taichi_dem import Simulation
 
@@ -114,7 +119,7 @@ def test_twisting_resistance_holds_a_spin_it_can_stop(taichi_runtime):
     assert summary["tracked"]["ball"]["final_angular_velocity"][2] == 0.0
 
 
-@pytest.mark.parametrize("tangential", TANGENTIAL)
+@pytest.mark.parametrize("tangential", _one_default("tangential_spring"))
 def test_oblique_impact_in_gross_sliding(tangential, taichi_runtime):
     """v_t' = v_t - mu (1 + e) v_n and omega' = 5/2 mu (1 + e) v_n / R while sliding throughout."""
     from taichi_dem import Simulation

@@ -236,6 +236,7 @@ def test_points_the_scene_refuses_are_failed_without_running(tmp_path):
     assert points[1].run_id not in refused
 
 
+@pytest.mark.slow      # 15-20 s; a killed run's resume is in the default run (tests/faults/test_kill_resume.py)
 def test_killed_sweep_resumes_to_the_same_table(tmp_path, reference):
     path = write_sweep(tmp_path, FOUR_RUNS)
     out = tmp_path / "out"

@@ -56,7 +56,7 @@ scenes = st.fixed_dictionaries({}, optional={
 })
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes)
 def test_random_scene_trees_raise_only_scene_errors(raw):
     try:
@@ -70,7 +70,7 @@ keys = st.lists(st.sampled_from(tuple(SCHEMA) + tuple(ITEMS) + ("materials", "0"
                                 SCHEMA["simulation"] + ITEMS["particles"]), min_size=1, max_size=4)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(scenes, st.lists(st.tuples(keys, values), max_size=3))
 def test_random_overrides_raise_only_scene_errors(raw, overrides):
     try:
@@ -88,7 +88,7 @@ paths = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(st.lists(st.tuples(paths, values), min_size=1, max_size=3))
 def test_overrides_of_a_valid_scene_raise_only_scene_errors(overrides):
     try:

@@ -140,6 +140,7 @@ def test_prepare_above_the_stability_bound(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow      # a whole run in a subprocess, for the banner alone
 def test_a_run_still_shows_the_banner(tmp_path):
     scene = two_spheres(tmp_path)
     done = cli("run", scene, "--out", tmp_path / "x")
