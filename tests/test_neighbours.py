@@ -60,7 +60,7 @@ def test_rebuild_keeps_lists_exact_after_motion(taichi_runtime):
     assert nl.pairs() == nl.brute_force_pairs(pos, rad)
 
 
-def _three_spheres(capacity, start_gap):
+def _three_spheres(capacity, start_gap, execution="auto"):
     """Two spheres flying at a third from both sides, `start_gap` diameters away: its row needs 2
     partners once both are within reach (at once when start_gap is small)."""
     from builders import scene
@@ -71,27 +71,32 @@ def _three_spheres(capacity, start_gap):
              sphere((-x, 0.0, 0.0), (2.0, 0.0, 0.0), d),
              sphere((x, 0.3 * d, 0.0), (-2.0, 0.0, 0.0), d)]
     return scene(parts, effects=("hertz", "plasticity", "friction"), end_time=(start_gap + 0.3) * d / 2.0,
-                 gravity=(0, 0, 0), neighbour_capacity=capacity)
+                 gravity=(0, 0, 0), neighbour_capacity=capacity, execution=execution)
 
 
-@pytest.mark.parametrize("start_gap,when", [(1.2, "mid-run"),
-                                            pytest.param(0.1, "at the first build", marks=pytest.mark.slow)])
-def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, taichi_runtime):
+@pytest.mark.parametrize("start_gap,when,execution", [
+    (1.2, "mid-run", "auto"),
+    pytest.param(0.1, "at the first build", "auto", marks=pytest.mark.slow),
+    pytest.param(0.1, "at the first build", "parallel", marks=pytest.mark.slow)])
+def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, taichi_runtime):
     """An overflow grows the rows and the run goes on, with the same result as long rows
     (plastic history carried across the growth included)."""
     from taichi_dem import Simulation
 
     # long rows: the 2 partners the row needs, from the start; that engine is free again when the
     # short run grows its rows to 2, so the grown engine is the same one, reset (one compile less)
-    long_ = Simulation(_three_spheres(2, start_gap))
+    long_ = Simulation(_three_spheres(2, start_gap, execution))
     s_long = long_.run()
     position, velocity = long_.engine.state.position.to_numpy(), long_.engine.state.velocity.to_numpy()
+    max_overlap, n_contacts = long_.engine.state.max_overlap.to_numpy(), long_.engine.state.n_contacts.to_numpy()
     del long_
-    short = Simulation(_three_spheres(1, start_gap))
+    short = Simulation(_three_spheres(1, start_gap, execution))
     s_short = short.run()
     assert s_short["status"] == "ok"
     assert s_short["neighbours"]["grown_from"] == [1] and s_long["neighbours"]["grown_from"] == []
     assert short.engine.cfg.capacity == 2
+    np.testing.assert_array_equal(short.engine.state.max_overlap.to_numpy(), max_overlap)   # cut rows unused
+    np.testing.assert_array_equal(short.engine.state.n_contacts.to_numpy(), n_contacts)
     assert np.max(short.engine.state.max_overlap.to_numpy()) > 0.0        # the spheres did collide
     np.testing.assert_array_equal(short.engine.state.position.to_numpy(), position)
     np.testing.assert_array_equal(short.engine.state.velocity.to_numpy(), velocity)

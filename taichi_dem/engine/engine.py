@@ -6,9 +6,9 @@ Two execution modes share every `ti.func`:
   slice of the particles, with barriers between the phases).
 - parallel (large scenes): one launch per phase and step; under velocity Verlet the kicks of two
   steps share one pass where nothing looks at the state between them.
-On the CPU each pair is evaluated once, by slices of the particles (`interactions`: serial
-mode's team members, or a few slices per thread in parallel mode); off the CPU each side of a
-pair evaluates it.
+Each pair is evaluated once, by slices of the particles (`interactions`: serial mode's team
+members, or a few slices per thread in parallel mode on the CPU); in parallel mode off the CPU
+each side of a pair evaluates it.
 
 Forces are gathered per particle, never scattered with float atomics, so results are
 bit-reproducible for a given thread count. A bed with periodic sides (`period` set) wraps
@@ -63,7 +63,7 @@ class EngineConfig:
     track_buffer: int = 256        # samples held on the device between host reads
     period: tuple = ()             # (LX, LY) m of a periodic bed; () = walled
     period_origin: tuple = ()      # (x, y) m, the periodic box's lower corner
-    slices: int = 1                # parallel mode: pair-once slices (engine/interactions.py); 0: both sides
+    slices: int = 0                # parallel mode: pair-once slices (engine/interactions.py); 0: both sides
     ring: int = PAIR_RING          # pair-once records kept per slice (a power of 2; engine/interactions.py)
 
     def has(self, effect):
@@ -344,7 +344,8 @@ class Engine:
             self._run_serial(START, 1)
             return
         self.rebuild()
-        self._forces_parallel()
+        if self.guard.key[None] == NO_TRIP:     # rows cut short (an overflow) are never used
+            self._forces_parallel()
 
     def warm_up(self, steps_left=2):
         """Compile the stepping kernels outside the timed loop; returns the steps this took (0 to 2).

@@ -13,10 +13,11 @@ Two ways to evaluate pairs, chosen at compile time:
   particles, so no slice writes what another reads and the slices need no barrier. Records live
   in a ring per slice (`ring` records, a power of 2): pairs are numbered in owner order
   (`NeighbourList.owned_pair`) and pair p sits at p mod ring, so a record is overwritten in
-  cache rather than sent to memory once read; a pair whose partner comes after `ring` further
-  records (ids far apart) is evaluated by both particles too.
-- both sides (off the CPU, where a few serial slices would waste the device): each particle
-  evaluates every pair it is in.
+  cache rather than sent to memory once read; a pair whose record would be overwritten before
+  its partner reads it (more than `ring` records from it to the end of the partner's own pairs:
+  ids far apart) is evaluated by both particles too.
+- both sides (parallel mode off the CPU, where a few serial slices would waste the device): each
+  particle evaluates every pair it is in.
 The two sides of a pair compute the same numbers with the opposite sign, so both ways give the
 same results, bit for bit, on any slicing.
 """
@@ -63,6 +64,8 @@ class Interactions:
             if self.has_history:
                 members["ended"] = real
             # a ring per slice, no longer than all pairs (a power of 2: p mod ring is a mask)
+            if ring < 1 or ring & (ring - 1):
+                raise ValueError(f"ring = {ring} records: must be a power of 2")
             self.ring = min(ring, 1 << (neighbours.max_pairs - 1).bit_length())
             self.record = ti.types.struct(**members).field(shape=slices.size * self.ring)
 
@@ -163,9 +166,11 @@ class Interactions:
         counts and peaks; in pair-once mode in id order."""
         first, end = 0, self.n
         base = 0                                    # slice m's ring of records
-        if ti.static(self.pair_once):
-            first, end = self.slices.span(m)
-            base = m * ti.static(self.ring)
+        if ti.static(self.slices is not None):      # (a team member's slice, with or without contacts)
+            if m >= 0:
+                first, end = self.slices.span(m)
+                if ti.static(self.pair_once):
+                    base = m * ti.static(self.ring)
         for i in range(first, end):
             x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
             force = ti.math.vec3(0.0, 0.0, 0.0)
@@ -192,9 +197,10 @@ class Interactions:
                     if ti.static(self.pair_once):
                         # a lower partner of this slice came earlier; its record is still in the ring
                         p = 0
-                        if owned_i <= s < count_i and self.neighbours.partner[i, s] >= first:
-                            p = self.neighbours.mirrored_pair(i, s)
-                            evaluate_here = self.neighbours.owned_start[i + 1] - p > ti.static(self.ring)
+                        if owned_i <= s < count_i:                  # (a wall slot reads no row)
+                            if self.neighbours.partner[i, s] >= first:
+                                p = self.neighbours.mirrored_pair(i, s)
+                                evaluate_here = self.neighbours.owned_start[i + 1] - p > ti.static(self.ring)
                         if not evaluate_here:
                             rec = self.record[base + (p & ti.static(self.ring - 1))]
                             touching = rec.touching != 0

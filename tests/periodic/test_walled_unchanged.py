@@ -4,7 +4,8 @@ The periodic code is compiled in only for periodic beds (`ti.static` on the froz
 configuration), so a walled scene's kernels are the ones they were. This golden test pins that: a
 lattice impact with the paper's effects (contact history, gravity, a tracked incident), in both
 execution modes, every persistent field of the engine hashed bit for bit. The digests were recorded
-before the periodic code was added (same machine, 2 threads) with this very function; regenerate
+before the periodic code was added (same machine, 2 threads) with this very function (serial
+mode's since the snapshot lost the mirror index, see RECORDED); regenerate
 them with `python -c "import test_walled_unchanged as t; print(t.digests())"` from tests/periodic
 with tests/ on the path, and only for a change that is meant to alter walled results.
 """
