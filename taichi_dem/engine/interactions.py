@@ -47,7 +47,8 @@ class Interactions:
         self.has_gravity = has_gravity
         self.has_contacts = model.has_contacts
         self.slices = slices                    # engine.team.Team whose slices evaluate pairs once, or None
-        self.pair_once = slices is not None and model.has_contacts
+        self.sliced = slices is not None
+        self.pair_once = self.sliced and model.has_contacts
         self.has_rotation = model.has_rotation
         self.geometry = Geometry(state, walls, real, model.has_rotation, box)
         self.box = box                          # engine.periodic.PeriodicBox, or None (walled)
@@ -166,7 +167,7 @@ class Interactions:
         counts and peaks; in pair-once mode in id order."""
         first, end = 0, self.n
         base = 0                                    # slice m's ring of records
-        if ti.static(self.slices is not None):      # (a team member's slice, with or without contacts)
+        if ti.static(self.sliced):                  # (a team member's slice, with or without contacts)
             if m >= 0:
                 first, end = self.slices.span(m)
                 if ti.static(self.pair_once):
