@@ -201,7 +201,7 @@ class Interactions:
                         if owned_i <= s < count_i:                  # (a wall slot reads no row)
                             if self.neighbours.partner[i, s] >= first:
                                 p = self.neighbours.mirrored_pair(i, s)
-                                evaluate_here = self.neighbours.owned_start[i + 1] - p > ti.static(self.ring)
+                                evaluate_here = not self._shared(p, i, end)   # the owner's own test
                         if not evaluate_here:
                             rec = self.record[base + (p & ti.static(self.ring - 1))]
                             touching = rec.touching != 0
@@ -223,11 +223,13 @@ class Interactions:
                         if touching:
                             ratio = geom.overlap / geom.reduced_radius
                         if ti.static(self.pair_once):
-                            p = self.neighbours.owned_pair(i, s)
-                            if s < owned_i and self._shared(p, j, end):
-                                self._write_record(base, p, geom, touching, ratio, f, f_t, couple, e)
-                                if ti.static(self.has_history):
-                                    self.history.value[j, self.neighbours.mirror[i, s]] = self.history.mirrored(h)
+                            if s < owned_i:
+                                p = self.neighbours.owned_pair(i, s)
+                                if self._shared(p, j, end):
+                                    self._write_record(base, p, geom, touching, ratio, f, f_t, couple, e)
+                                    if ti.static(self.has_history):
+                                        self.history.value[j, self.neighbours.mirror[i, s]] = \
+                                            self.history.mirrored(h)
                         e *= share
                         if ti.static(self.has_rotation):
                             tau = geom.arm * geom.normal.cross(f_t) + couple
