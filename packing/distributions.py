@@ -24,7 +24,6 @@ Every distribution has ``sample(n, rng)`` with an explicit
 import math
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from packing.errors import PackingError, require_count, require_finite, require_non_negative, require_positive
 
@@ -79,6 +78,8 @@ class LogNormal(_FromMoments):
 
     def moment(self, k):
         """E[d^k] [m^k]; truncated log-normal: exp(k mu + k^2 sigma^2/2) [Phi(b - k sigma) - Phi(a - k sigma)] / [Phi(b) - Phi(a)]."""
+        from scipy.special import ndtr     # imported where used: a command that draws no sizes skips it
+
         low, high = self._z_bounds()
         kept = ndtr(high) - ndtr(low)
         shifted = ndtr(high - k * self.sigma) - ndtr(low - k * self.sigma)
@@ -91,12 +92,16 @@ class LogNormal(_FromMoments):
         if self.truncation is None:
             z = rng.standard_normal(n)
         else:
+            from scipy.special import ndtr, ndtri
+
             low, high = self._z_bounds()
             z = ndtri(rng.uniform(ndtr(low), ndtr(high), n))
         return np.exp(self.mu + self.sigma * z)
 
     def cdf(self, diameter):
         """Fraction of spheres with a diameter below ``diameter`` [m]."""
+        from scipy.special import ndtr
+
         z = (np.log(np.asarray(diameter, dtype=np.float64)) - self.mu) / self.sigma
         low, high = self._z_bounds()
         return np.clip((ndtr(z) - ndtr(low)) / (ndtr(high) - ndtr(low)), 0.0, 1.0)

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy import integrate, optimize
 
 HERTZ_TIME_INTEGRAL = 1.4716376      # int_0^1 dx / sqrt(1 - x^(5/2)), quadrature (docs/physics.md 1.1)
 REFERENCE_EFFECTS = frozenset(("hertz", "plasticity", "adhesion"))
@@ -154,6 +153,8 @@ class NormalContact:
         def excess(overlap):
             return self.loading_work(overlap) - self.pulloff_force * overlap - self.kinetic_energy
 
+        from scipy import optimize             # imported where used: the CLI loads this module for every command
+
         upper = hertz_max_overlap(self.reduced_mass, self.reduced_radius, self.effective_modulus, self.speed)
         while excess(upper) <= 0.0:
             upper *= 2.0
@@ -211,6 +212,8 @@ def _time_to_turn(speed, overlap_max, kinks):
     def integrand(s):
         v = speed(overlap_max * (1.0 - s * s))
         return 2.0 * overlap_max * s / v if v > 0.0 else 0.0
+
+    from scipy import integrate
 
     points = [math.sqrt(1.0 - k / overlap_max) for k in kinks if 0.0 < k < overlap_max]
     value, _ = integrate.quad(integrand, 0.0, 1.0, points=points or None, epsabs=0.0, epsrel=1e-11, limit=200)
