@@ -11,8 +11,9 @@ so that a refusal is the only line printed.
 `TAICHI_DEM_QUICK_COMPILE=1` turns off Taichi's own IR optimisations (`advanced_optimization`;
 LLVM still optimises the code it is given): kernels compile faster, and without fast-math nothing
 reorders floating-point arithmetic, so the bits are the same (the golden digests of
-tests/periodic/test_walled_unchanged.py, recorded without it, pass with it). The tests set it;
-a run of minutes gains nothing from it (README, "Quick start").
+tests/periodic/test_walled_unchanged.py, recorded without it, pass with it). It also shortens the
+source positions Taichi records while it reads a kernel (`_short_source_positions`). The tests set
+it; a run of minutes gains nothing from it (README, "Quick start").
 """
 
 import contextlib
@@ -66,10 +67,30 @@ def _start(precision, threads, arch):
               "default_ip": ti.i32, "log_level": ti.WARN, "fast_math": False}
     if os.environ.get("TAICHI_DEM_QUICK_COMPILE") == "1":
         kwargs["advanced_optimization"] = False
+        _short_source_positions()
     if threads is not None:
         kwargs["cpu_max_num_threads"] = int(threads)
     ti.init(**kwargs)
     return str(impl.current_cfg().arch).rsplit(".", 1)[-1]
+
+
+def _short_source_positions():
+    """Taichi (1.7) reads a kernel's Python source into its IR and, for every name in it, writes a
+    message that underlines the name with carets, line by line through a TextWrapper: about 1.3 s
+    of the ~4.6 s a new engine takes to compile (cProfile, 2-core AMD EPYC). Here the message keeps
+    the file, line, function and source line, which is what a compile error needs to be found."""
+    try:
+        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+    except ImportError:            # another Taichi layout: keep its own messages
+        return
+    if not hasattr(ASTTransformerContext, "get_pos_info"):
+        return
+
+    def get_pos_info(self, node):
+        return (f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+                f"{self.src[node.lineno - 1]}\n")
+
+    ASTTransformerContext.get_pos_info = get_pos_info
 
 
 @contextlib.contextmanager
