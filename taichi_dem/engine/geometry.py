@@ -33,6 +33,21 @@ class Geometry:
         self.type = ti.types.struct(overlap=real, normal=vec3, reduced_radius=real, relative_velocity=vec3,
                                     inverse_mass_sum=real, inverse_mass_tangential=real, arm=real, arm_other=real,
                                     relative_spin=vec3, inverse_inertia_sum=real)
+        self.body_type = ti.types.struct(position=vec3, velocity=vec3, radius=real, inverse_mass=real,
+                                         angular_velocity=vec3, inverse_inertia=real)
+
+    @ti.func
+    def body(self, i):
+        """What each of i's contacts reads of i, read once before its loop: the stores of the loop
+        (history, records) could alias these fields, so the compiler would read them again per contact."""
+        state = self.state
+        b = self.body_type(position=state.position[i], velocity=state.velocity[i], radius=state.radius[i],
+                           inverse_mass=state.inverse_mass[i], angular_velocity=ti.math.vec3(0.0),
+                           inverse_inertia=0.0)
+        if ti.static(self.has_rotation):
+            b.angular_velocity = state.angular_velocity[i]
+            b.inverse_inertia = state.inverse_inertia[i]
+        return b
 
     @ti.func
     def empty(self):
@@ -41,9 +56,10 @@ class Geometry:
                          relative_spin=ti.math.vec3(0.0), inverse_inertia_sum=0.0)
 
     @ti.func
-    def pair(self, i, j, x_i, v_i, r_i, inverse_mass_i):
+    def pair(self, i, j, body_i):
         state = self.state
-        d = state.position[j] - x_i
+        r_i = body_i.radius
+        d = state.position[j] - body_i.position
         if ti.static(self.periodic):
             d = self.box.minimum_image(d)
         distance_sq = d.dot(d)
@@ -56,20 +72,20 @@ class Geometry:
         elif i > j:                               # coincident centres: any axis, antisymmetric
             normal = -normal
         overlap = r_i + r_j - distance
-        inverse_mass_sum = inverse_mass_i + state.inverse_mass[j]
+        inverse_mass_sum = body_i.inverse_mass + state.inverse_mass[j]
         geom = self.empty()
         geom.overlap = overlap
         geom.normal = normal
         geom.reduced_radius = r_i * r_j / (r_i + r_j)
-        geom.relative_velocity = v_i - state.velocity[j]
+        geom.relative_velocity = body_i.velocity - state.velocity[j]
         geom.inverse_mass_sum = inverse_mass_sum
         geom.inverse_mass_tangential = inverse_mass_sum
         if ti.static(self.has_rotation):
             arm_i = SolidSphere.pair_arm(r_i, overlap)
             arm_j = SolidSphere.pair_arm(r_j, overlap)
-            w_i = state.angular_velocity[i]
+            w_i = body_i.angular_velocity
             w_j = state.angular_velocity[j]
-            inertia_i = state.inverse_inertia[i]
+            inertia_i = body_i.inverse_inertia
             inertia_j = state.inverse_inertia[j]
             # each sum is written so that it is the same, term for term, from either side
             geom.relative_velocity += (arm_i * w_i + arm_j * w_j).cross(normal)
@@ -81,22 +97,20 @@ class Geometry:
         return geom
 
     @ti.func
-    def wall(self, w, i, x_i, v_i, r_i, inverse_mass_i):
-        overlap, normal = self.walls.overlap(w, x_i, r_i)
+    def wall(self, w, body_i):
+        overlap, normal = self.walls.overlap(w, body_i.position, body_i.radius)
         geom = self.empty()
         geom.overlap = overlap
         geom.normal = normal
-        geom.reduced_radius = r_i
-        geom.relative_velocity = v_i
-        geom.inverse_mass_sum = inverse_mass_i
-        geom.inverse_mass_tangential = inverse_mass_i
+        geom.reduced_radius = body_i.radius
+        geom.relative_velocity = body_i.velocity
+        geom.inverse_mass_sum = body_i.inverse_mass
+        geom.inverse_mass_tangential = body_i.inverse_mass
         if ti.static(self.has_rotation):
-            arm = SolidSphere.wall_arm(r_i, overlap)
-            w_i = self.state.angular_velocity[i]
-            inertia_i = self.state.inverse_inertia[i]
-            geom.relative_velocity += (arm * w_i).cross(normal)
-            geom.inverse_mass_tangential += arm * arm * inertia_i
+            arm = SolidSphere.wall_arm(body_i.radius, overlap)
+            geom.relative_velocity += (arm * body_i.angular_velocity).cross(normal)
+            geom.inverse_mass_tangential += arm * arm * body_i.inverse_inertia
             geom.arm = arm
-            geom.relative_spin = w_i
-            geom.inverse_inertia_sum = inertia_i
+            geom.relative_spin = body_i.angular_velocity
+            geom.inverse_inertia_sum = body_i.inverse_inertia
         return geom

@@ -50,6 +50,7 @@ class Interactions:
         self.sliced = slices is not None
         self.pair_once = self.sliced and model.has_contacts
         self.has_rotation = model.has_rotation
+        self.has_couple = model.has_rolling or model.has_twisting
         self.geometry = Geometry(state, walls, real, model.has_rotation, box)
         self.box = box                          # engine.periodic.PeriodicBox, or None (walled)
         self.periodic = box is not None
@@ -61,6 +62,7 @@ class Interactions:
                 members["tangential"] = ti.math.vec3
             if model.has_rotation:
                 members["spin"] = ti.math.vec3         # n x F_t: times each body's arm, its torque (N)
+            if self.has_couple:
                 members["couple"] = ti.math.vec3       # rolling + twisting torque on the owner (N m)
             if self.has_history:
                 members["ended"] = real
@@ -74,8 +76,7 @@ class Interactions:
     @ti.func
     def _particle(self, i):
         """What every loop over i's contacts reads of i once, before the loop."""
-        s = self.state
-        return s.position[i], s.velocity[i], s.radius[i], s.inverse_mass[i], s.material[i], s.n_contacts[i]
+        return self.geometry.body(i), self.state.material[i], self.state.n_contacts[i]
 
     @ti.func
     def _history(self, i, col):
@@ -85,7 +86,7 @@ class Interactions:
             return 0
 
     @ti.func
-    def _slot(self, i, s, count_i, x_i, v_i, r_i, inverse_mass_i, contacts_i):
+    def _slot(self, i, s, count_i, body_i, contacts_i):
         """Geometry of contact slot s of i, the other body's material, the history column,
         the friction shares, i's part of the contact's energy (1/2 for a pair) and the partner
         (-1 for a wall)."""
@@ -97,12 +98,12 @@ class Interactions:
         j = -1
         if s < count_i:
             j = self.neighbours.partner[i, s]
-            geom = self.geometry.pair(i, j, x_i, v_i, r_i, inverse_mass_i)
+            geom = self.geometry.pair(i, j, body_i)
             mat_b = self.state.material[j]
             shares = ti.max(contacts_i, self.state.n_contacts[j], 1)
         else:
             w = s - count_i
-            geom = self.geometry.wall(w, i, x_i, v_i, r_i, inverse_mass_i)
+            geom = self.geometry.wall(w, body_i)
             mat_b = self.walls.material[w]
             col = self.neighbours.capacity + w
             shares = ti.max(contacts_i, 1)
@@ -157,6 +158,7 @@ class Interactions:
             self.record.tangential[p] = f_t
         if ti.static(self.has_rotation):
             self.record.spin[p] = geom.normal.cross(f_t)
+        if ti.static(self.has_couple):
             self.record.couple[p] = couple
         if ti.static(self.has_history):
             self.record.ended[p] = ended
@@ -173,7 +175,7 @@ class Interactions:
                 if ti.static(self.pair_once):
                     base = m * ti.static(self.ring)
         for i in range(first, end):
-            x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
+            body_i, mat_i, contacts_i = self._particle(i)
             force = ti.math.vec3(0.0, 0.0, 0.0)
             if ti.static(self.has_gravity):
                 force += Gravity.force(self.state.mass[i], self.gravity[None])
@@ -213,10 +215,11 @@ class Interactions:
                             overlap = rec.overlap
                             ratio = rec.ratio
                             if ti.static(self.has_rotation):
-                                tau = SolidSphere.pair_arm(r_i, overlap) * rec.spin - rec.couple
+                                tau = SolidSphere.pair_arm(body_i.radius, overlap) * rec.spin
+                            if ti.static(self.has_couple):
+                                tau -= rec.couple
                     if evaluate_here:
-                        geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, x_i, v_i, r_i,
-                                                                         inverse_mass_i, contacts_i)
+                        geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, body_i, contacts_i)
                         touching, f, f_t, couple, h, e = self._evaluate(geom, mat_i, mat_b, shares,
                                                                      self._history(i, col), dt)
                         overlap = geom.overlap
@@ -274,14 +277,15 @@ class Interactions:
         """Per-particle energy parts into state.energy, in the order of state.ENERGY_PARTS (a pair's
         contact energy is shared half and half)."""
         for i in range(self.n):
-            x_i, v_i, r_i, inverse_mass_i, mat_i, contacts_i = self._particle(i)
+            body_i, mat_i, contacts_i = self._particle(i)
+            x_i, v_i = body_i.position, body_i.velocity
             kinetic = 0.0
             rotational = 0.0
-            if inverse_mass_i > 0.0:
+            if body_i.inverse_mass > 0.0:
                 kinetic = 0.5 * self.state.mass[i] * v_i.dot(v_i)
                 if ti.static(self.has_rotation):
-                    w = self.state.angular_velocity[i]
-                    rotational = 0.5 * w.dot(w) / self.state.inverse_inertia[i]
+                    w = body_i.angular_velocity
+                    rotational = 0.5 * w.dot(w) / body_i.inverse_inertia
             gravity = 0.0
             if ti.static(self.has_gravity):
                 x_path = x_i
@@ -295,8 +299,7 @@ class Interactions:
             if ti.static(self.has_contacts):
                 count_i = self.neighbours.partner_count[i]
                 for s in range(count_i + self.n_walls):
-                    geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, x_i, v_i, r_i, inverse_mass_i,
-                                                                     contacts_i)
+                    geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, body_i, contacts_i)
                     if self.model.touching(geom):
                         e, e_t, a, d = self.model.energy(geom, mat_i, mat_b, self._history(i, col))
                         elastic += share * e
