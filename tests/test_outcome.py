@@ -78,13 +78,16 @@ def test_blocked_path_is_not_predicted():
 @pytest.mark.parametrize("speed,stuck", [(0.2, True), (0.6, False)])
 def test_paper_lattice_cases(speed, stuck, taichi_runtime):
     """The paper's numerical cases (10x10x10 bronze lattice, landing in the hollow, at the
-    case files' dt): sticks at 0.2 m/s, rebounds at 0.6 m/s."""
+    case files' dt): sticks at 0.2 m/s, rebounds at 0.6 m/s. The incident starts 1e-8 m above
+    its first touch instead of the files' 1e-6 m, which skips most of 40,000 (0.2 m/s) and
+    13,000 (0.6 m/s) steps of free flight; gravity over the 1e-6 m adds g t = 5e-5 m/s to the
+    landing speed, 2.5e-4 of it, far from either threshold."""
     from pathlib import Path
 
     from taichi_dem import Simulation, load_scene
 
     case = Path(__file__).resolve().parent.parent / "cases" / f"paper_lattice_v{speed}.toml"
-    s = Simulation(load_scene(case)).run()
+    s = Simulation(load_scene(case, ["impact.height=1e-8"])).run()
     assert s["outcome"]["decided"]
     assert s["outcome"]["incident"]["stuck"] is stuck
     assert s["outcome"]["ejected_count"] == (0 if stuck else 1)
