@@ -3,8 +3,12 @@
 The fields are declared by the effects (registry `HistoryField` rows: name, unit, meaning, reset
 rule); this store knows none of them by name. Slots line up with the neighbour rows: entry
 [i, k] belongs to i's k-th partner, entry [i, capacity + w] to wall w. Both rows of a pair hold
-the same value: each side computes the identical update, or (pair-once mode) the owner writes
-both. Every field resets to zero when its contact ends.
+the same value (vectors negated) wherever the host or a rebuild reads them: where both sides
+evaluate a pair each computes the identical update; where the owner evaluates it once and the
+partner reads its record, only the owner's row is written while stepping, and the partner's is
+filled from it (`fill_from_owners`) before a rebuild and before the engine returns to the host.
+Writing both rows at every step cost a scattered store per pair: 0.8x the speed at 97,336
+spheres with the spring and rotation. Every field resets to zero when its contact ends.
 
 On a neighbour rebuild the history is carried over generically: each new (i, j) entry finds j in
 i's previous row and copies its struct; a pair new to the row starts from zero.
@@ -34,6 +38,14 @@ class ContactHistory:
     def mirrored(self, h):
         """The same history seen from the partner: vectors negated."""
         return self.type(**{name: sign * h[name] for name, sign in ti.static(self._signs)})
+
+    @ti.func
+    def fill_from_owners(self, neighbours):
+        """Each row's lower partners (slots from owned_count[i] on) from their owners' rows, mirrored.
+        Reads owned slots only and writes the others: a parallel loop has no race."""
+        for i in range(self.n):
+            for k in range(neighbours.owned_count[i], neighbours.partner_count[i]):
+                self.value[i, k] = self.mirrored(self.value[neighbours.partner[i, k], neighbours.mirror[i, k]])
 
     @ti.func
     def wall_slot(self, w):

@@ -105,6 +105,8 @@ class Engine:
         self.interactions = Interactions(self.state, self.neighbours, self.walls, self.model, self.history,
                                          self.guard, self.gravity, has_body_gravity, slices, cfg.ring,
                                          cfg.max_overlap_ratio, real, self.box)
+        # pair-once evaluation writes only the owner's row of a pair's history while stepping
+        self.fills_history = self.has_history and self.interactions.pair_once
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
                                   self.model.has_rotation, self.box)
         self.verlet = cfg.integrator == "velocity_verlet"
@@ -149,6 +151,8 @@ class Engine:
     # ------------------------------------------------------------------ neighbour rebuild
     @ti.func
     def _rebuild(self):
+        if ti.static(self.fills_history):
+            self.history.fill_from_owners(self.neighbours)
         if ti.static(self.has_history):
             self.history.save(self.neighbours)
         if ti.static(self.periodic):
@@ -159,6 +163,17 @@ class Engine:
             self.guard.trip(self.step[None], 0, TRIP_CAPACITY)
         elif ti.static(self.has_history):
             self.history.carry_over(self.neighbours)
+
+    @ti.func
+    def _fill_history(self):
+        """The partners' rows of the history, before the host reads them; not after a build that
+        overflowed, whose cut rows the history was never carried to (`grown` goes back before it)."""
+        if self.neighbours.needed_capacity[None] <= ti.static(self.cfg.capacity):
+            self.history.fill_from_owners(self.neighbours)
+
+    @ti.kernel
+    def _fill_history_parallel(self):
+        self._fill_history()
 
     # ------------------------------------------------------------------ one step
     @ti.func
@@ -240,6 +255,10 @@ class Engine:
             if ti.static(not self.verlet):   # the Euler schemes drift, and may trip, in the kick
                 team.sync(m)
                 stop = job == ADVANCE and self.guard.tripped()
+        if ti.static(self.fills_history):
+            team.sync(m)                     # every member's rows are written
+            if team.leads(m):
+                self._fill_history()
 
     @ti.kernel
     def _serial(self, job: ti.i32, n_steps: ti.i32):
@@ -302,6 +321,7 @@ class Engine:
             self._run_serial(FORCES, 1)
         else:
             self._forces_parallel()
+            self._return_to_host()
 
     def finish_step(self):
         """Complete a step stopped by a row overflow, on an engine with longer rows."""
@@ -309,6 +329,12 @@ class Engine:
             self._run_serial(FINISH, 1)
         else:
             self._finish_parallel()
+            self._return_to_host()
+
+    def _return_to_host(self):
+        """Parallel mode (serial mode does it at the end of its kernel): what the host may read is whole."""
+        if self.fills_history:
+            self._fill_history_parallel()
 
     def take_track_samples(self):
         return self.tracks.take()
@@ -318,6 +344,10 @@ class Engine:
         if self.cfg.serial:
             self._run_serial(ADVANCE, n_steps)
             return
+        self._advance_parallel(n_steps)
+        self._return_to_host()
+
+    def _advance_parallel(self, n_steps):
         opened = False                      # this step's first half already taken (Verlet)
         done = int(self.step[None])
         for k in range(n_steps):
@@ -346,6 +376,7 @@ class Engine:
         self.rebuild()
         if self.guard.key[None] == NO_TRIP:     # rows cut short (an overflow) are never used
             self._forces_parallel()
+        self._return_to_host()
 
     def warm_up(self, steps_left=2):
         """Compile the stepping kernels outside the timed loop; returns the steps this took (0 to 2).

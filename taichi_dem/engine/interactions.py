@@ -8,8 +8,8 @@ bit-reproducible on any thread count.
 Two ways to evaluate pairs, chosen at compile time:
 - pair-once (on the CPU): particles are taken in slices, each slice in id order by one task. A
   pair is evaluated when its lower id (the owner) comes; the owner writes a compact record and
-  the partner's half of the history, and the partner, which comes later in the same slice, reads
-  the record negated. A pair whose owner lies in an earlier slice is evaluated by both of its
+  its own row of the history, and the partner, which comes later in the same slice, reads the
+  record negated (its row of the history is filled later: `ContactHistory.fill_from_owners`). A pair whose owner lies in an earlier slice is evaluated by both of its
   particles, so no slice writes what another reads and the slices need no barrier. Records live
   in a ring per slice (`ring` records, a power of 2): pairs are numbered in owner order
   (`NeighbourList.owned_pair`) and pair p sits at p mod ring, so a record is overwritten in
@@ -230,9 +230,6 @@ class Interactions:
                                 p = self.neighbours.owned_pair(i, s)
                                 if self._shared(p, j, end):
                                     self._write_record(base, p, geom, touching, ratio, f, f_t, couple, e)
-                                    if ti.static(self.has_history):
-                                        self.history.value[j, self.neighbours.mirror[i, s]] = \
-                                            self.history.mirrored(h)
                         e *= share
                         if ti.static(self.has_rotation):
                             tau = geom.arm * geom.normal.cross(f_t) + couple
