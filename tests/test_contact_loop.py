@@ -22,7 +22,10 @@ def _run(execution, effects=PAPER, end_time=1e-6, slices=None, ring=None, monkey
     if ring is not None:        # records kept per slice
         monkeypatch.setattr(team, "PAIR_RING", ring)
 
-    raw = lattice_impact(end_time=end_time, effects=effects, simulation={"execution": execution},
+    # a skin of 100 nm: a rebuild every 50 nm of travel, so the history is carried over several
+    # times (pair-once mode writes only the owner's row while stepping, and fills the partner's
+    # before each rebuild)
+    raw = lattice_impact(end_time=end_time, effects=effects, simulation={"execution": execution, "skin": 1e-7},
                          bed={"settle": False}, materials={"bronze": {"rolling_friction": 0.05}})
     sim = Simulation(scene_from_dict(raw))
     return sim, sim.run()
@@ -41,6 +44,7 @@ def test_pair_once_equals_both_sides_bitwise(effects, taichi_runtime, monkeypatc
         once, s_once = _run(execution, effects, slices=slices, ring=ring, monkeypatch=monkeypatch)
         assert s_once["execution"] == execution and once.engine.interactions.pair_once
         assert np.max(once.engine.state.max_overlap.to_numpy()) > 0.0          # contacts happened
+        assert int(once.engine.neighbours.builds[None]) >= 3                  # rebuilds happened
         names = ("position", "velocity", "force", "max_overlap", "max_overlap_ratio", "n_contacts")
         names += ("angular_velocity", "torque") if "rotation" in effects else ()
         for name in names:
