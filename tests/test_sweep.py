@@ -231,7 +231,7 @@ def test_points_the_scene_refuses_are_failed_without_running(tmp_path):
     points = sweep.expand_grid(loaded)
     refused = sweep.refused_points(loaded, points)
     assert sorted(refused) == [p.run_id for p in points[2:]]
-    assert set(refused.values()) == {"particles[0].diameter = -5.5e-05 must be positive"}
+    assert set(refused.values()) == {"particles[0].diameter = -5.5e-05 must be positive: give a value above 0 (SI units)"}
     # The unstable dt is the run's to refuse (it needs the contact time), so that point still runs.
     assert points[1].run_id not in refused
 

@@ -243,10 +243,11 @@ class _Table:
         value = self.data[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise SceneError(f"{self.key(name)} = {_fmt(value)} must be a finite number")
+        fix = "" if default is None else f", or leave the key out for the default {_fmt(default)}"
         if positive and value <= 0:
-            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be positive")
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must be positive: give a value above 0 (SI units){fix}")
         if nonnegative and value < 0:
-            raise SceneError(f"{self.key(name)} = {_fmt(value)} must not be negative")
+            raise SceneError(f"{self.key(name)} = {_fmt(value)} must not be negative: give 0 or more (SI units){fix}")
         return float(value)
 
     def integer(self, name, default=None, *, minimum=None, maximum=None, required=False):
@@ -725,7 +726,10 @@ def read_text_file(path, what) -> str:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise SceneError(f"cannot read {what} '{path}': {exc.strerror}") from None
+        hint = ""
+        if isinstance(exc, FileNotFoundError) and not path.is_absolute():
+            hint = f" (paths are relative to the folder the command runs in, here '{Path.cwd()}')"
+        raise SceneError(f"cannot read {what} '{path}': {exc.strerror}{hint}") from None
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
