@@ -1,6 +1,6 @@
 """taichi-dem against LIGGGHTS 3.8 on the same two scenes, on this machine, in one go.
 
-    python benchmarks/compare_liggghts.py                 # full: best of 3, a few minutes on 2 cores
+    python benchmarks/compare_liggghts.py                 # full: best of 3, about a minute on 2 cores
     python benchmarks/compare_liggghts.py --quick         # smoke test: 1/10 of the steps, best of 1
     python benchmarks/compare_liggghts.py --repeats 5 --json
 
@@ -334,6 +334,9 @@ def print_report(report):
         print(report["note"])
     print()
     print("\n".join(speed_table(report["scenes"])))
+    if report["quick"]:
+        print("\n--quick: short runs, best of 1, a smoke test; the targets are judged on the full runs "
+              "(no --quick, best of 3)")
     if report["cost_ratio_1e5_vs_1e3"] is not None:
         print(f"\ntaichi-dem cost per particle-step at 1e5 / at 1e3: {report['cost_ratio_1e5_vs_1e3']:.2f} "
               f"(target <= {TARGET_COST_RATIO})")
