@@ -71,8 +71,8 @@ def _check_rows_and_history(engine):
         for k, j in enumerate(row):
             m = mirror[i, k]
             assert partner[j, m] == i
-            for f, h in history.items():
-                np.testing.assert_array_equal(h[i, k], -h[j, m] if f.vector else h[j, m])
+            for f, h in history.items():       # byte for byte: a zero keeps its sign too
+                assert h[i, k].tobytes() == (-h[j, m] if f.vector else h[j, m]).tobytes()
 
 
 def test_rotating_lattice_impact_closes_its_energy_balance(taichi_runtime):

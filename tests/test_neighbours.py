@@ -78,10 +78,23 @@ def _three_spheres(capacity, start_gap, execution="auto"):
     (1.2, "mid-run", "auto"),
     pytest.param(0.1, "at the first build", "auto", marks=pytest.mark.slow),
     pytest.param(0.1, "at the first build", "parallel", marks=pytest.mark.slow)])
-def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, taichi_runtime):
+def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, taichi_runtime, monkeypatch):
     """An overflow grows the rows and the run goes on, with the same result as long rows
-    (plastic history carried across the growth included)."""
+    (plastic history carried across the growth included); the grown engine's rows are the ones
+    from before the cut build, with owned counts that match them."""
     from taichi_dem import Simulation
+    from taichi_dem.engine.engine import Engine
+
+    handed_over = []
+    grown = Engine.grown
+
+    def spy(engine):
+        new = grown(engine)
+        nl = new.neighbours
+        handed_over.append((nl.partner.to_numpy(), nl.partner_count.to_numpy(), nl.owned_count.to_numpy()))
+        return new
+
+    monkeypatch.setattr(Engine, "grown", spy)
 
     # long rows: the 2 partners the row needs, from the start; that engine is free again when the
     # short run grows its rows to 2, so the grown engine is the same one, reset (one compile less)
@@ -95,6 +108,10 @@ def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, 
     assert s_short["status"] == "ok"
     assert s_short["neighbours"]["grown_from"] == [1] and s_long["neighbours"]["grown_from"] == []
     assert short.engine.cfg.capacity == 2
+    (partner, count, owned), = handed_over
+    for i in range(len(count)):
+        row = partner[i, :count[i]]
+        assert owned[i] == np.sum(row > i) and np.all(row[:owned[i]] > i)   # higher ids first, all owned
     np.testing.assert_array_equal(short.engine.state.max_overlap.to_numpy(), max_overlap)   # cut rows unused
     np.testing.assert_array_equal(short.engine.state.n_contacts.to_numpy(), n_contacts)
     assert np.max(short.engine.state.max_overlap.to_numpy()) > 0.0        # the spheres did collide

@@ -42,7 +42,8 @@ class ContactHistory:
     @ti.func
     def fill_from_owners(self, neighbours):
         """Each row's lower partners (slots from owned_count[i] on) from their owners' rows, mirrored.
-        Reads owned slots only and writes the others: a parallel loop has no race."""
+        With symmetric rows and owned counts that match them (as a build leaves them), it reads
+        owned slots only and writes the others: as a parallel loop it has no race."""
         for i in range(self.n):
             for k in range(neighbours.owned_count[i], neighbours.partner_count[i]):
                 self.value[i, k] = self.mirrored(self.value[neighbours.partner[i, k], neighbours.mirror[i, k]])
@@ -60,8 +61,12 @@ class ContactHistory:
                 self.previous[i, k] = self.value[i, k]
 
     @ti.func
-    def carry_over(self, neighbours):
+    def carry_over(self, neighbours, capacity):
+        """Each new (i, j) entry from j's place in i's previous row; nothing when the build needed
+        rows longer than `capacity` (the cut rows are never used)."""
         for i in range(self.n):
+            if neighbours.needed_capacity[None] > capacity:
+                continue
             for k in range(neighbours.partner_count[i]):
                 j = neighbours.partner[i, k]
                 value = self.type()

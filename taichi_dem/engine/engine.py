@@ -106,6 +106,7 @@ class Engine:
                                          self.guard, self.gravity, has_body_gravity, slices, cfg.ring,
                                          cfg.max_overlap_ratio, real, self.box)
         # pair-once evaluation writes only the owner's row of a pair's history while stepping
+        # where the partner reads the owner's record (`ContactHistory.fill_from_owners`)
         self.fills_history = self.has_history and self.interactions.pair_once
         self.tracks = TrackBuffer(self.state, cfg.n_tracked, cfg.track_every, cfg.track_buffer, real,
                                   self.model.has_rotation, self.box)
@@ -161,19 +162,21 @@ class Engine:
         if self.neighbours.needed_capacity[None] > self.cfg.capacity:
             # Rows were cut short: stop before they are used; `grown` continues from here.
             self.guard.trip(self.step[None], 0, TRIP_CAPACITY)
-        elif ti.static(self.has_history):
-            self.history.carry_over(self.neighbours)
+        if ti.static(self.has_history):
+            # not inside the `if` above: Taichi runs a loop nested in a runtime `if` on one thread
+            self.history.carry_over(self.neighbours, ti.static(self.cfg.capacity))
 
     @ti.func
     def _fill_history(self):
-        """The partners' rows of the history, before the host reads them; not after a build that
-        overflowed, whose cut rows the history was never carried to (`grown` goes back before it)."""
+        """The partners' rows of the history, before the host reads them; not on an engine whose
+        rows were ever cut short, since the history was never carried to them (`grown` goes back
+        to the rows before)."""
         if self.neighbours.needed_capacity[None] <= ti.static(self.cfg.capacity):
             self.history.fill_from_owners(self.neighbours)
 
     @ti.kernel
     def _fill_history_parallel(self):
-        self._fill_history()
+        self.history.fill_from_owners(self.neighbours)   # the host asks `overflowed` first
 
     # ------------------------------------------------------------------ one step
     @ti.func
@@ -333,7 +336,7 @@ class Engine:
 
     def _return_to_host(self):
         """Parallel mode (serial mode does it at the end of its kernel): what the host may read is whole."""
-        if self.fills_history:
+        if self.fills_history and not self.overflowed():
             self._fill_history_parallel()
 
     def take_track_samples(self):
@@ -409,8 +412,14 @@ class Engine:
         arrays["guard.key"] = np.array(NO_TRIP, dtype=np.int64)
         if self.history is not None:
             # The cut rows were never used: go back to the rows (and history) from before the build.
-            arrays["neighbours.partner"] = self.history.previous_partner.to_numpy()
-            arrays["neighbours.partner_count"] = self.history.previous_count.to_numpy()
+            partner = self.history.previous_partner.to_numpy()
+            count = self.history.previous_count.to_numpy()
+            arrays["neighbours.partner"] = partner
+            arrays["neighbours.partner_count"] = count
+            # rows list their higher ids first: those before the first lower one are owned
+            listed = np.arange(partner.shape[1])[None, :] < count[:, None]
+            arrays["neighbours.owned_count"] = np.sum(listed & (partner > np.arange(self.n)[:, None]),
+                                                      axis=1).astype(np.int32)
             for f in self.history.fields:
                 value = arrays[f"history.{f.name}"]
                 value[:, :self.cfg.capacity] = getattr(self.history.previous, f.name).to_numpy()

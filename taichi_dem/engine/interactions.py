@@ -9,8 +9,9 @@ Two ways to evaluate pairs, chosen at compile time:
 - pair-once (on the CPU): particles are taken in slices, each slice in id order by one task. A
   pair is evaluated when its lower id (the owner) comes; the owner writes a compact record and
   its own row of the history, and the partner, which comes later in the same slice, reads the
-  record negated (its row of the history is filled later: `ContactHistory.fill_from_owners`). A pair whose owner lies in an earlier slice is evaluated by both of its
-  particles, so no slice writes what another reads and the slices need no barrier. Records live
+  record negated (its row of the history is filled later: `ContactHistory.fill_from_owners`).
+  A pair whose owner lies in an earlier slice is evaluated by both of its particles, so no slice
+  writes what another reads and the slices need no barrier. Records live
   in a ring per slice (`ring` records, a power of 2): pairs are numbered in owner order
   (`NeighbourList.owned_pair`) and pair p sits at p mod ring, so a record is overwritten in
   cache rather than sent to memory once read; a pair whose record would be overwritten before
@@ -19,7 +20,8 @@ Two ways to evaluate pairs, chosen at compile time:
 - both sides (parallel mode off the CPU, where a few serial slices would waste the device): each
   particle evaluates every pair it is in.
 The two sides of a pair compute the same numbers with the opposite sign, so both ways give the
-same results, bit for bit, on any slicing.
+same results, bit for bit, on any slicing (the state; in the history a zero may differ in sign
+between the two ways, which no force can see).
 """
 
 import taichi as ti
