@@ -16,7 +16,7 @@ is -F n.
 
 import taichi as ti
 
-from ..physics.effects import history_fields, slot_laws
+from ..physics.effects import EFFECTS, history_fields, slot_laws
 
 
 @ti.data_oriented
@@ -30,6 +30,8 @@ class ContactModel:
         self.has_rolling = "rolling" in laws
         self.has_twisting = "twisting" in laws
         self.has_history = bool(history_fields(effects))
+        # a contact that ends books the work its history says it dissipated (plasticity)
+        self.books_ended_work = any("dissipated_plastic" in EFFECTS[e].energy for e in effects)
         self.normal = laws["normal"].law_class() if self.has_contacts else None
         self.adhesion = laws["adhesion"].law_class() if self.has_adhesion else None
         self.tangential = laws["tangential"].law_class() if self.has_tangential else None

@@ -44,6 +44,7 @@ class Interactions:
         self.model = model
         self.history = history                  # ContactHistory, or None when no effect keeps history
         self.has_history = history is not None
+        self.books_ended = model.books_ended_work   # else an ended contact's work is 0: nothing booked
         self.guard = guard
         self.gravity = gravity                  # 0-d vector field, m/s^2 (runtime value)
         self.has_gravity = has_gravity
@@ -66,7 +67,7 @@ class Interactions:
                 members["spin"] = ti.math.vec3         # n x F_t: times each body's arm, its torque (N)
             if self.has_couple:
                 members["couple"] = ti.math.vec3       # rolling + twisting torque on the owner (N m)
-            if self.has_history:
+            if self.books_ended:
                 members["ended"] = real
             # a ring per slice, no longer than all pairs (a power of 2: p mod ring is a mask)
             if ring < 1 or ring & (ring - 1):
@@ -124,7 +125,8 @@ class Interactions:
         if touching:
             force, tangential, couple, h = self.model.force(geom, mat_a, mat_b, shares, h, dt)
         elif ti.static(self.has_history):
-            ended = self.model.ended(geom, mat_a, mat_b, h)
+            if ti.static(self.books_ended):
+                ended = self.model.ended(geom, mat_a, mat_b, h)
             h = self.history.empty()
         return touching, force, tangential, couple, h, ended
 
@@ -162,7 +164,7 @@ class Interactions:
             self.record.spin[p] = geom.normal.cross(f_t)
         if ti.static(self.has_couple):
             self.record.couple[p] = couple
-        if ti.static(self.has_history):
+        if ti.static(self.books_ended):
             self.record.ended[p] = ended
 
     @ti.func
@@ -212,7 +214,7 @@ class Interactions:
                             f = -rec.force
                             if ti.static(self.model.has_tangential):
                                 f_t = -rec.tangential
-                            if ti.static(self.has_history):
+                            if ti.static(self.books_ended):
                                 e = 0.5 * rec.ended
                             overlap = rec.overlap
                             ratio = rec.ratio
@@ -247,7 +249,7 @@ class Interactions:
                         peak_ratio = ti.max(peak_ratio, ratio)
             self.state.force[i] = force
             self._record_contacts(i, contacts, peak, peak_ratio, eval_step)
-            if ti.static(self.has_history):
+            if ti.static(self.books_ended):
                 self.state.dissipated_plastic[i] += ended
             if ti.static(self.model.has_tangential):
                 self.state.friction_force[i] = tangential
