@@ -38,8 +38,8 @@ class Geometry:
 
     @ti.func
     def body(self, i):
-        """What each of i's contacts reads of i, read once before its loop: the stores of the loop
-        (history, records) could alias these fields, so the compiler would read them again per contact."""
+        """What each of i's contacts reads of i, read once before the loop over its contacts and
+        handed to each as one value."""
         state = self.state
         b = self.body_type(position=state.position[i], velocity=state.velocity[i], radius=state.radius[i],
                            inverse_mass=state.inverse_mass[i], angular_velocity=ti.math.vec3(0.0),
