@@ -81,7 +81,7 @@ def test_paper_lattice_cases(speed, stuck, taichi_runtime):
     case files' dt): sticks at 0.2 m/s, rebounds at 0.6 m/s. The incident starts 1e-8 m above
     its first touch instead of the files' 1e-6 m, which skips most of 40,000 (0.2 m/s) and
     13,000 (0.6 m/s) steps of free flight; gravity over the 1e-6 m adds g t = 5e-5 m/s to the
-    landing speed, 2.5e-4 of it, far from either threshold."""
+    landing speed at 0.2 m/s (2.5e-4 of it), far from either threshold."""
     from pathlib import Path
 
     from taichi_dem import Simulation, load_scene
