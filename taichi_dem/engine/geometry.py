@@ -67,8 +67,11 @@ class Geometry:
         normal = ti.math.vec3(0.0, 0.0, 1.0)
         distance = 0.0
         if distance_sq > 0.0:
+            # 1/|d| = |d| / |d|^2: the square root and the division run side by side, not one
+            # after the other, which takes the divider's latency off each pair's longest chain
+            # (1.03x on the 1,001-sphere benchmark scene, 1 thread, 2-core AMD EPYC, 2026-12-22)
             distance = ti.sqrt(distance_sq)
-            normal = d * (1.0 / distance)         # one division, not three (fast_math is off)
+            normal = d * (distance * (1.0 / distance_sq))
         elif i > j:                               # coincident centres: any axis, antisymmetric
             normal = -normal
         overlap = r_i + r_j - distance

@@ -3,11 +3,11 @@
 The periodic code is compiled in only for periodic beds (`ti.static` on the frozen engine
 configuration), so a walled scene's kernels are the ones they were. This golden test pins that: a
 lattice impact with the paper's effects (contact history, gravity, a tracked incident), in both
-execution modes, every persistent field of the engine hashed bit for bit. The digests were recorded
-before the periodic code was added (same machine, 2 threads) with this very function (serial
-mode's since the snapshot lost the mirror index, see RECORDED); regenerate
+execution modes, every persistent field of the engine hashed bit for bit. The digests were first
+recorded before the periodic code was added (same machine, 2 threads) with this very function, and
+re-recorded for the changes listed at RECORDED, each meant to alter walled results; regenerate
 them with `python -c "import test_walled_unchanged as t; print(t.digests())"` from tests/periodic
-with tests/ on the path, and only for a change that is meant to alter walled results.
+with tests/ on the path, and only for such a change.
 """
 
 import hashlib
@@ -20,7 +20,11 @@ from taichi_dem import scene_from_dict
 # Serial mode's digest was 8495e7dc59cfbbdf while its snapshot held the pair-once mirror index; the
 # index is now rebuilt from the rows on restore and no longer saved, and the rest of serial mode's
 # state hashes to the digest recorded for parallel mode: the two modes' fields are the same bits.
-RECORDED = {"serial": "b3e7054a8988384a", "parallel": "b3e7054a8988384a"}
+# Both were b3e7054a8988384a until the pair normal took 1/|d| as |d| / |d|^2 and the Hertz force
+# one square root (engine/geometry.py, physics/effects/hertz.py): against the code before, this
+# scene's velocities then differed by at most 1.2e-15 m/s (1e-14 of the largest), its forces by
+# 2.2e-17 N (1.1e-13 of the largest).
+RECORDED = {"serial": "2d1d3d1a00928dfb", "parallel": "2d1d3d1a00928dfb"}
 
 
 def digest(execution):
