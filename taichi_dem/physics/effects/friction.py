@@ -13,10 +13,12 @@ is m* |v_t| / n with n the larger contact count of the pair (from the previous s
 for both sides): with the plain m* |v_t| cap, six capped lattice contacts reverse the sliding
 five-fold every step and the bed vibrates itself apart.
 
-Cost: one division per contact, and a square root (|v_t|) only while it slides. With
-s = 1/m* x n (1/kg), the cap m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|, compared
-squared (the two comparisons can differ only within rounding of the boundary, where both forces
-are the same to rounding); then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
+Cost: nothing without a normal load, else one division, and a square root (|v_t|) only while it
+slides. (The 1,001-sphere benchmark lattice starts with 1,600 of its 2,700 touching pairs at zero
+overlap; skipping them made its run 1.056x as fast at one thread, medians of 6 alternating runs.)
+With s = 1/m* x n (1/kg), the cap m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|,
+compared squared (the two comparisons can differ only within rounding of the boundary, where both
+forces are the same to rounding); then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
 """
 
 import taichi as ti
@@ -30,10 +32,10 @@ def friction_coulomb_force(relative_velocity, normal, friction, normal_load, sto
     speed_sq = tangential.dot(tangential)
     damp = stopping_inverse_mass * dt
     force = ti.math.vec3(0.0, 0.0, 0.0)
-    if speed_sq > 0.0 and damp > 0.0:
-        limit = friction * normal_load
+    limit = friction * normal_load
+    if speed_sq > 0.0 and damp > 0.0 and limit > 0.0:
         reach = limit * damp                 # m/s: the sliding speed one step of the limit can stop
-        if reach >= 0.0 and reach * reach >= speed_sq:
+        if reach * reach >= speed_sq:
             force = -(1.0 / damp) * tangential
         else:
             force = -limit / ti.sqrt(speed_sq) * tangential
