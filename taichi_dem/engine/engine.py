@@ -382,11 +382,13 @@ class Engine:
         self._return_to_host()
 
     def warm_up(self, steps_left=2):
-        """Compile the stepping kernels outside the timed loop; returns the steps this took (0 to 2).
+        """Compile the stepping kernels and the track samples' copy outside the timed loop;
+        returns the steps this took (0 to 2).
 
         Taichi compiles on first call; a serial chunk of 0 steps compiles without stepping, the
         parallel kernels can only be compiled by taking real steps: two under velocity Verlet (the
         first compiles the pass that joins two steps), at most `steps_left`, at least one."""
+        self.tracks.warm_up()
         if self.cfg.serial:
             self._run_serial(ADVANCE, 0)
             return 0

@@ -61,6 +61,12 @@ class TrackBuffer:
                             ti.cast(self.state.n_contacts[i], self.real), self.state.max_overlap[i]])
                 self.count[None] = row + 1
 
+    def warm_up(self):
+        """Compile the copy that `take` makes (on first call, about 40 ms for the 1,001-sphere
+        benchmark scene), so that it falls outside a timed loop."""
+        if self.n_tracked > 0:
+            self.samples.to_numpy()
+
     def take(self):
         """Samples recorded since the last call, as (n_samples, n_tracked, len(self.columns)) float64."""
         count = int(self.count[None])
