@@ -245,10 +245,11 @@ class Recorder:
     def thermo_row(self):
         sim = self.sim
         st = sim.engine.state
-        parts = sim.engine.energy()
-        n_contacts = st.n_contacts.to_numpy()
-        position = st.position.to_numpy().astype(np.float64)
-        velocity = st.velocity.to_numpy().astype(np.float64)
+        now = sim.readout()
+        parts = now.energy
+        n_contacts = now.n_contacts
+        position = now.position.astype(np.float64)
+        velocity = now.velocity.astype(np.float64)
         radius = sim.assembly.radius
         from ..engine.engine import CONTACT_TOLERANCE
 

@@ -32,6 +32,7 @@ from .ledger import EnergyLedger
 from .outcome import EjectionCounter
 from ..physics.mixing import mix
 from .progress import Progress
+from .readout import Readout
 from ..physics.timestep import AUTO_FRACTION, choose_dt, critical_times
 
 SERIAL_BELOW = 5000          # particles: below this, all loops serial and many steps per launch
@@ -41,6 +42,7 @@ class Simulation:
     def __init__(self, scene, *, threads=None, progress=False, arch="cpu", resume=None):
         """`resume`: (arrays, meta) from checkpoint.load, to continue a checkpointed run."""
         self.wall_start = time.perf_counter()
+        self._readout = None                 # what the host read at the present step (`readout`)
         pressed, pressed_file = None, None
         if _pressed_with_others(scene):
             # The plate would pass through the incident (and explicit particles): press the bed in a
@@ -106,9 +108,10 @@ class Simulation:
                 self.settle()
             if pressed is not None:
                 self.settle_report = pressed
-            self.energy_initial = self.engine.energy()
+            start = self.readout()
+            self.energy_initial = start.energy
             if self.counter is not None:
-                self.counter.set_resting(self._free_energy())
+                self.counter.set_resting(self._free_energy(start))
             self._record_tracks_at_start()
         if pressed_file is not None:
             Path(pressed_file).unlink(missing_ok=True)
@@ -182,23 +185,28 @@ class Simulation:
     def _update_outcome(self):
         if self.counter is None:
             return False
-        st = self.engine.state
-        incident = self.counter.incident
-        touched = int(st.first_contact_step[incident]) >= 0
-        return self.counter.update(self.steps_done * self.dt, st.position.to_numpy(), st.velocity.to_numpy(),
-                                   self.assembly.radius, self.assembly.mass, st.n_contacts.to_numpy(), touched,
-                                   self._free_energy())
+        now = self.readout()
+        touched = int(self.engine.state.first_contact_step[self.counter.incident]) >= 0
+        return self.counter.update(self.steps_done * self.dt, now.position, now.velocity, self.assembly.radius,
+                                   self.assembly.mass, now.n_contacts, touched, self._free_energy(now))
 
-    def _free_energy(self):
-        """J per particle, from the energy kernel's last evaluation: what could set a particle free --
-        its motion, the normal elastic energy of its contacts, their adhesion (negative). A tangential
-        spring's energy is left out: in a bed at rest under load the springs stay stretched, and the
-        Coulomb cap keeps them from pushing a particle loose."""
+    @staticmethod
+    def _free_energy(readout):
+        """J per particle: what could set a particle free -- its motion, the normal elastic energy of
+        its contacts, their adhesion (negative). A tangential spring's energy is left out: in a bed
+        at rest under load the springs stay stretched, and the Coulomb cap keeps them from pushing a
+        particle loose."""
         from ..engine.state import ENERGY_PARTS
 
-        parts = self.engine.state.energy.to_numpy()
+        parts = readout.energy_rows
         column = {name: k for k, name in enumerate(ENERGY_PARTS)}
         return sum(parts[:, column[name]] for name in ("kinetic", "rotational", "elastic", "adhesion"))
+
+    def readout(self):
+        """What the host reads of the engine at its present step, each part read once (run/readout.py)."""
+        if self._readout is None or not self._readout.describes(self.engine):
+            self._readout = Readout(self.engine)
+        return self._readout
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -260,6 +268,7 @@ class Simulation:
         """Advance the engine n_steps; when a rebuild outgrows the neighbour rows, go on with
         longer rows from where it stopped (never a lost contact, never a stop)."""
         target = self.steps_done + n_steps
+        self._readout = None
         self.engine.advance(n_steps)
         while self.engine.overflowed():
             if keep_tracks:
@@ -289,7 +298,7 @@ class Simulation:
                         step=step, particle=particle, quantity=quantity, suggested_dt=self.suggested_dt())
 
     def _check_energy(self):
-        self.ledger.check(self.engine.energy(), self.scene.guards.energy_rise, self.steps_done,
+        self.ledger.check(self.readout().energy, self.scene.guards.energy_rise, self.steps_done,
                           self.steps_done * self.dt, self.suggested_dt())
 
     # ------------------------------------------------------------------ frames and checkpoints
