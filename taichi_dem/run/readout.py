@@ -3,8 +3,8 @@ most once: the energy check, the outcome and the thermo row all look at the same
 
 A copy from the device costs about 0.1 ms however small the field, and the energy kernel about
 0.5 ms. Read separately by each of the three, they took about 3.5 ms a stop, which at the default
-stop every 1,000 steps was some 7 % of the stepping time of the 1,001-sphere benchmark scene
-(2-core AMD EPYC, 2026-12-22).
+stop every 1,000 steps was some 7 % of the stepping time of the 1,001-sphere benchmark scene; read
+once, 2.6 ms (most of it the outcome's own work; 2-core AMD EPYC, 2026-12-22).
 """
 
 import functools
