@@ -54,6 +54,9 @@ def child(args):
     t0 = time.perf_counter()
     sim = Simulation(scene_from_dict(raw))
     setup = time.perf_counter() - t0
+    if args.block:
+        block_rates(sim, args)
+        return
     summary = sim.run()
     engine = sim.engine
     profile = {}
@@ -75,6 +78,25 @@ def child(args):
               "neighbour_builds": summary["neighbours"]["builds"], "capacity": summary["neighbours"]["capacity"],
               "profile_s_per_call": profile}
     print("RESULT " + json.dumps(result))
+
+
+def block_rates(sim, args):
+    """The engine alone in blocks of `--block` steps (no host loop): the median and the best
+    block, which sees past the machine's swings of a few seconds."""
+    import taichi as ti
+
+    engine = sim.engine
+    engine.advance(10)                   # compiles
+    ti.sync()
+    rates = []
+    for _ in range(max(1, args.steps // args.block)):
+        t = time.perf_counter()
+        engine.advance(args.block)
+        ti.sync()
+        rates.append(engine.n * args.block / (time.perf_counter() - t))
+    rates.sort()
+    print("RESULT " + json.dumps({"n": engine.n, "threads": args.threads, "blocks": len(rates), "block": args.block,
+                                  "particle_steps_per_s": rates[len(rates) // 2], "best_block": rates[-1]}))
 
 
 def joined(side, block, repeats, threads):
@@ -186,6 +208,8 @@ def main():
     p.add_argument("--crossover", action="store_true",
                    help="serial (1 thread, a team of 2) against parallel (2 threads) particle-steps/s by size")
     p.add_argument("--capacity", type=int, default=0, help="neighbour rows' first length (0: the default)")
+    p.add_argument("--block", type=int, default=0,
+                   help="--child: time the engine alone in blocks of this many steps (0: one whole run)")
     p.add_argument("--rows", action="store_true",
                    help="the rows' default length against the packing bound, with the random-bed case's effects")
     p.add_argument("--joined", action="store_true",
