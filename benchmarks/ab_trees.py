@@ -38,7 +38,7 @@ def run(tree, args):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("a", help="tree A (the reference), e.g. a git worktree of the commit before")
     p.add_argument("b", help="tree B (the change)")
     p.add_argument("--side", type=int, default=10, help="lattice side: 10 is scene (a), 46 scene (b)")

@@ -25,7 +25,7 @@ PARTS = (("Simulation", "_advance_engine", "engine stepping"), ("Simulation", "_
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("scene", nargs="?", default=os.path.join(HERE, "scenes", "lattice_impact.toml"))
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     args = p.parse_args()

@@ -29,7 +29,7 @@ sys.path.insert(0, HERE)
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--effects", default="hertz,gravity,friction")
     p.add_argument("--steps", type=int, default=60000)

@@ -323,11 +323,10 @@ def _simulation(raw) -> SimulationSpec:
                   "allow_long", "skin", "neighbour_capacity", "execution", "stop_when_decided"))
     dt = t.data.get("dt", "auto")
     if dt != "auto":
-        try:
-            dt = t.number("dt", positive=True)
-        except SceneError as exc:
-            raise SceneError(f"{exc}: give a time step in s, or \"auto\" (a safe fraction of the stability bound)") \
-                from None
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+            raise SceneError(f"simulation.dt = {_fmt(dt)} must be a time step above 0 s, or \"auto\" (a safe "
+                             f"fraction of the stability bound)")
+        dt = float(dt)
     effects = t.data.get("effects", ["hertz"])
     if not isinstance(effects, list) or not all(isinstance(e, str) for e in effects):
         raise SceneError(f"simulation.effects = {_fmt(effects)} must be a list of effect names; "

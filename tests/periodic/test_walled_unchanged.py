@@ -21,9 +21,8 @@ from taichi_dem import scene_from_dict
 # index is now rebuilt from the rows on restore and no longer saved, and the rest of serial mode's
 # state hashes to the digest recorded for parallel mode: the two modes' fields are the same bits.
 # Both were b3e7054a8988384a until the pair normal took 1/|d| as |d| / |d|^2 and the Hertz force
-# one square root (engine/geometry.py, physics/effects/hertz.py): against the code before, this
-# scene's velocities then differed by at most 1.2e-15 m/s (1e-14 of the largest), its forces by
-# 2.2e-17 N (1.1e-13 of the largest).
+# one square root (engine/geometry.py, physics/effects/hertz.py), which changes results by rounding
+# only (`benchmarks/diff_trees.py` on the paper's lattice cases: README, "Against LIGGGHTS").
 RECORDED = {"serial": "2d1d3d1a00928dfb", "parallel": "2d1d3d1a00928dfb"}
 
 

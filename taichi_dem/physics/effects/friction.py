@@ -14,8 +14,9 @@ for both sides): with the plain m* |v_t| cap, six capped lattice contacts revers
 five-fold every step and the bed vibrates itself apart.
 
 Cost: nothing without a normal load, else one division, and a square root (|v_t|) only while it
-slides. (The 1,001-sphere benchmark lattice starts with 1,600 of its 2,700 touching pairs at zero
-overlap; skipping them made its run 1.056x as fast at one thread, medians of 6 alternating runs.)
+slides. (A lattice's side-by-side spheres are placed touching at zero overlap; skipping such
+contacts made the 1,001-sphere benchmark run 1.056x as fast at one thread: README, "Against
+LIGGGHTS".)
 With s = 1/m* x n (1/kg), the cap m* |v_t| / (n dt) wins exactly when mu N s dt >= |v_t|,
 compared squared (the two comparisons can differ only within rounding of the boundary, where both
 forces are the same to rounding); then F = -(1/(s dt)) v_t, else F = -(mu N / |v_t|) v_t.
