@@ -61,17 +61,34 @@ class TrackBuffer:
                             ti.cast(self.state.n_contacts[i], self.real), self.state.max_overlap[i]])
                 self.count[None] = row + 1
 
+    @ti.kernel
+    def _copy_out(self, out: ti.types.ndarray(), consume: ti.i32) -> ti.i32:
+        """The samples recorded since the buffer was last emptied, into `out` (float64), and their
+        count; with `consume` the buffer is emptied. One launch: reading the count, copying the
+        buffer and resetting the count from Python took three, about 1 ms a chunk."""
+        count = self.count[None]
+        for k, t in ti.ndrange(count, self.n_tracked):
+            for c in ti.static(range(len(self.columns))):
+                out[k, t, c] = ti.cast(self.samples[k, t][c], ti.f64)
+        if consume != 0:
+            self.count[None] = 0
+        return count
+
     def warm_up(self):
-        """Compile the copy that `take` makes (on first call, about 40 ms for the 1,001-sphere
-        benchmark scene), so that it falls outside a timed loop."""
+        """Compile the copy that `take` makes (Taichi compiles on first call, some 40 ms), so that
+        it falls outside a timed loop; the samples stay in the buffer."""
         if self.n_tracked > 0:
-            self.samples.to_numpy()
+            self._copy_out(self._host_copy(), 0)
+
+    def _host_copy(self):
+        if getattr(self, "_out", None) is None:
+            self._out = np.zeros((self.buffer, self.n_tracked, len(self.columns)))
+        return self._out
 
     def take(self):
         """Samples recorded since the last call, as (n_samples, n_tracked, len(self.columns)) float64."""
-        count = int(self.count[None])
-        if count == 0 or self.n_tracked == 0:
-            return np.zeros((0, self.n_tracked, len(self.columns)))
-        data = self.samples.to_numpy()[:count, :self.n_tracked].astype(np.float64)
-        self.count[None] = 0
-        return data
+        if self.n_tracked == 0:
+            return np.zeros((0, 0, len(self.columns)))
+        out = self._host_copy()
+        count = self._copy_out(out, 1)
+        return out[:count].copy()
