@@ -16,12 +16,13 @@ class PairTable:
         # A struct type needs a member: a scene with no contact law keeps a placeholder.
         members = {name: real for name in self.names} or {"unused": real}
         self.table = ti.Struct.field(members, shape=(n_materials, n_materials))
+        self.host_real = np.float32 if real == ti.f32 else np.float64   # no precision warning on load
         self.load(tables)
 
     def load(self, tables):
         """The coefficients of `tables`, which name the same coefficients this table was made for."""
         for name, values in tables.items():
-            getattr(self.table, name).from_numpy(np.ascontiguousarray(values))
+            getattr(self.table, name).from_numpy(np.ascontiguousarray(values, dtype=self.host_real))
 
     @ti.func
     def get(self, mat_a, mat_b):

@@ -16,13 +16,14 @@ class WallSet:
         self.point = ti.Vector.field(3, real, size)
         self.normal = ti.Vector.field(3, real, size)
         self.material = ti.field(ti.i32, size)
+        self.host_real = np.float32 if real == ti.f32 else np.float64   # no precision warning on load
         self.load(walls, material_index)
 
     def load(self, walls, material_index):
         """Geometry and materials of `walls`, as many as this set was made for."""
         if self.n:
-            self.point.from_numpy(np.array([w.point for w in walls], dtype=float))
-            self.normal.from_numpy(np.array([w.normal for w in walls], dtype=float))
+            self.point.from_numpy(np.array([w.point for w in walls], dtype=self.host_real))
+            self.normal.from_numpy(np.array([w.normal for w in walls], dtype=self.host_real))
             self.material.from_numpy(np.array(material_index, dtype=np.int32))
 
     @ti.func

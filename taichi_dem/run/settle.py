@@ -316,7 +316,8 @@ class _Preparation:
     def _set_gamma(self, table):
         self.current_gamma = table
         if table is not None:
-            self.sim.engine.pairs.table.surface_energy.from_numpy(np.ascontiguousarray(table))
+            pairs = self.sim.engine.pairs
+            pairs.table.surface_energy.from_numpy(np.ascontiguousarray(table, dtype=pairs.host_real))
 
     def _advance(self, n):
         before = self.sim.engine
