@@ -16,25 +16,19 @@ summary, or with `--block` the engine's median block) and the medians' ratio B /
 """
 
 import argparse
-import json
 import os
 import statistics
-import subprocess
 import sys
+
+from tree_runs import run_in_tree
 
 
 def run(tree, args):
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(tree), TI_SKIP_VERSION_CHECK="ON")
-    command = [sys.executable, os.path.join(tree, "benchmarks", "bench_engine.py"), "--child",
-               "--side", str(args.side), "--steps", str(args.steps), "--threads", str(args.threads),
-               "--effects", args.effects]
+    command = [os.path.join(tree, "benchmarks", "bench_engine.py"), "--child", "--side", str(args.side),
+               "--steps", str(args.steps), "--threads", str(args.threads), "--effects", args.effects]
     if args.block:
         command += ["--block", str(args.block)]
-    out = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tree)
-    lines = [line for line in out.stdout.splitlines() if line.startswith("RESULT ")]
-    if out.returncode != 0 or not lines:
-        sys.exit(f"the run in {tree} failed:\n{out.stderr[-2000:]}")
-    return json.loads(lines[0][len("RESULT "):])
+    return run_in_tree(tree, command)
 
 
 def main():

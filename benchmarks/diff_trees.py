@@ -14,11 +14,11 @@ tree's values.
 import argparse
 import json
 import os
-import subprocess
-import sys
 import tempfile
 
 import numpy as np
+
+from tree_runs import run_in_tree
 
 
 def child(scene_path, out, threads):
@@ -39,14 +39,8 @@ def child(scene_path, out, threads):
 
 
 def run(tree, scene_path, out, threads):
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(tree), TI_SKIP_VERSION_CHECK="ON")
-    command = [sys.executable, os.path.abspath(__file__), "--child", os.path.abspath(scene_path), out,
-               "--threads", str(threads)]
-    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tree)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    if done.returncode != 0 or not lines:
-        sys.exit(f"the run in {tree} failed:\n{done.stderr[-2000:]}")
-    return json.loads(lines[0][len("RESULT "):])
+    return run_in_tree(tree, [os.path.abspath(__file__), "--child", os.path.abspath(scene_path), out,
+                              "--threads", str(threads)])
 
 
 def main():
