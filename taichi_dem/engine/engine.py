@@ -41,6 +41,7 @@ from .walls import WallSet
 
 ADVANCE, START, FORCES, FINISH = range(4)     # jobs of the serial-mode kernel (`Engine._serial_steps`)
 CONTACT_TOLERANCE = {"f64": 1e-9, "f32": 1e-5}   # touching if overlap > -tol R* (lattices touch exactly)
+N_PARTS = len(ENERGY_PARTS)                   # energy columns per particle (state.ENERGY_PARTS)
 
 
 @dataclass(frozen=True)
@@ -496,23 +497,52 @@ class Engine:
 
     # ------------------------------------------------------------------ diagnostics
     @ti.kernel
-    def _compute_energy(self):
+    def _host_view(self, out: ti.types.ndarray()):
+        """Per-particle energy parts, then what the host reads of each particle, into `out` (float64,
+        columns `host_columns`): one launch, where a copy per field cost Taichi about 0.1 ms each."""
         self.interactions.compute_energy()
+        for i in range(self.n):
+            x = self.state.position[i]
+            v = self.state.velocity[i]
+            e = self.state.energy[i]
+            for d in ti.static(range(3)):
+                out[i, d] = ti.cast(x[d], ti.f64)
+                out[i, 3 + d] = ti.cast(v[d], ti.f64)
+            out[i, 6] = ti.cast(self.state.n_contacts[i], ti.f64)
+            for k in ti.static(range(N_PARTS)):
+                out[i, 7 + k] = ti.cast(e[k], ti.f64)
+            out[i, 7 + N_PARTS] = ti.cast(self.state.dissipated_plastic[i], ti.f64)
+            out[i, 8 + N_PARTS] = ti.cast(self.state.dissipated_friction[i], ti.f64)
 
-    def energy(self):
-        """Energy parts (J), each summed on the host in particle order (reproducible).
+    def host_view(self):
+        """(n, 9 + N_PARTS) float64: position (3), velocity (3), contact count, the energy
+        parts of `state.ENERGY_PARTS`, dissipated_plastic, dissipated_friction, per particle, with
+        the energy parts evaluated now."""
+        out = np.empty((self.n, 9 + N_PARTS))
+        self._host_view(out)
+        return out
+
+    def energy(self, view=None):
+        """Energy parts (J), each summed on the host in particle order (reproducible), from
+        `view` (a `host_view`) or from a new one.
 
         `dissipated_friction` is the work the tangential forces and the rolling and twisting couples
         took from the particles, less what a tangential spring still stores (that is in `elastic`)."""
-        self._compute_energy()
-        parts = self.state.energy.to_numpy().astype(np.float64)
+        view = self.host_view() if view is None else view
+        parts = energy_rows(view)
         sums = {name: float(np.sum(parts[:, k])) for k, name in enumerate(ENERGY_PARTS)}
-        plastic = sums["active_dissipated"] + float(np.sum(self.state.dissipated_plastic.to_numpy().astype(np.float64)))
-        friction = float(np.sum(self.state.dissipated_friction.to_numpy().astype(np.float64)))
+        plastic = sums["active_dissipated"] + float(np.sum(np.ascontiguousarray(view[:, 7 + N_PARTS])))
+        friction = float(np.sum(np.ascontiguousarray(view[:, 8 + N_PARTS])))
         return {"kinetic": sums["kinetic"], "rotational": sums["rotational"],
                 "elastic": sums["elastic"] + sums["tangential_elastic"], "adhesion": sums["adhesion"],
                 "gravity": sums["gravity"], "dissipated_plastic": plastic,
                 "dissipated_friction": friction - sums["tangential_elastic"]}
+
+
+def energy_rows(view):
+    """The per-particle energy parts of a `host_view`, laid out as `state.energy` is (the sums of
+    `Engine.energy` run over them in the same order as over that field's copy, bit for bit)."""
+    return np.ascontiguousarray(view[:, 7:7 + N_PARTS])
 
 
 def _leaf_fields(root):

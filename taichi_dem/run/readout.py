@@ -3,11 +3,15 @@ most once: the energy check, the outcome and the thermo row all look at the same
 
 A copy from the device costs about 0.1 ms however small the field, and the energy kernel about
 0.5 ms. Read separately by each of the three, they took about 3.5 ms a stop, which at the default
-stop every 1,000 steps was some 7 % of the stepping time of the 1,001-sphere benchmark scene; read
-once, 2.6 ms (most of it the outcome's own work; 2-core AMD EPYC, 2026-12-22).
+stop every 1,000 steps was some 7 % of the stepping time of the 1,001-sphere benchmark scene. All
+of it now comes from one launch (`Engine.host_view`: the energy kernel and one copy), and the
+three take about 1.9 ms a stop, most of it their own work on the host (`python
+benchmarks/bench_host_loop.py`, 2-core AMD EPYC, 2026-12-22).
 """
 
 import functools
+
+import numpy as np
 
 
 class Readout:
@@ -21,24 +25,34 @@ class Readout:
         return engine is self.engine and int(engine.step[None]) == self.step
 
     @functools.cached_property
+    def _view(self):
+        return self.engine.host_view()
+
+    @functools.cached_property
     def energy(self):
         """Energy parts (J), each summed in particle order (`Engine.energy`)."""
-        return self.engine.energy()
+        return self.engine.energy(self._view)
 
     @functools.cached_property
     def energy_rows(self):
         """Per-particle energy parts of that same evaluation (J; columns `state.ENERGY_PARTS`)."""
-        self.energy                         # the energy kernel fills them
-        return self.engine.state.energy.to_numpy()
+        from ..engine.engine import energy_rows   # here: the engine module starts Taichi
+
+        return energy_rows(self._view)
 
     @functools.cached_property
     def position(self):
-        return self.engine.state.position.to_numpy()
+        return self._view[:, 0:3].astype(self._real)
 
     @functools.cached_property
     def velocity(self):
-        return self.engine.state.velocity.to_numpy()
+        return self._view[:, 3:6].astype(self._real)
+
+    @property
+    def _real(self):
+        """The run's precision, in which the fields' own copies come (f32 values pass f64 exactly)."""
+        return np.float32 if self.engine.cfg.precision == "f32" else np.float64
 
     @functools.cached_property
     def n_contacts(self):
-        return self.engine.state.n_contacts.to_numpy()
+        return self._view[:, 6].astype(np.int32)
