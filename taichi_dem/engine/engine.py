@@ -499,7 +499,8 @@ class Engine:
     @ti.kernel
     def _host_view(self, out: ti.types.ndarray()):
         """Per-particle energy parts, then what the host reads of each particle, into `out` (float64,
-        columns `host_columns`): one launch, where a copy per field cost Taichi about 0.1 ms each."""
+        columns as `host_view` lists them): one launch, where a copy per field cost Taichi about
+        0.1 ms each."""
         self.interactions.compute_energy()
         for i in range(self.n):
             x = self.state.position[i]

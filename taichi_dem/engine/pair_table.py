@@ -8,6 +8,8 @@ coefficient no enabled effect reads is not allocated.
 import numpy as np
 import taichi as ti
 
+from .runtime import host_real
+
 
 @ti.data_oriented
 class PairTable:
@@ -16,7 +18,7 @@ class PairTable:
         # A struct type needs a member: a scene with no contact law keeps a placeholder.
         members = {name: real for name in self.names} or {"unused": real}
         self.table = ti.Struct.field(members, shape=(n_materials, n_materials))
-        self.host_real = np.float32 if real == ti.f32 else np.float64   # no precision warning on load
+        self.host_real = host_real(real)
         self.load(tables)
 
     def load(self, tables):

@@ -30,6 +30,15 @@ MAX_THREADS = 1024    # more CPU threads than any machine here has; Taichi would
 CPU_ARCHS = ("x64", "arm64")   # what Taichi runs on when it falls back from a missing device
 
 
+def host_real(real):
+    """The numpy dtype of a run's reals, from its precision ("f64", "f32") or its Taichi type:
+    arrays loaded into fields in their own precision raise no precision warning, and copies
+    handed back to the host come in the fields' precision."""
+    import numpy as np
+
+    return np.float32 if str(real) == "f32" else np.float64
+
+
 def init(precision="f64", threads=None, arch="cpu"):
     """Initialise Taichi, or check that the existing initialisation matches.
 

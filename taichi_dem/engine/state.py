@@ -9,6 +9,8 @@ atomics would make 2-thread runs irreproducible).
 import numpy as np
 import taichi as ti
 
+from .runtime import host_real
+
 ENERGY_PARTS = ("kinetic", "rotational", "elastic", "tangential_elastic", "adhesion", "gravity", "active_dissipated")
 
 
@@ -54,7 +56,7 @@ class ParticleState:
     def load(self, position, velocity, radius, mass, fixed, material, angular_velocity=None):
         """The particles' start, in one kernel: Taichi compiles a copy kernel for each field that
         takes `from_numpy`, about 0.07 s each, which for the nine fields here took longer than this."""
-        real = np.float32 if self.real == ti.f32 else np.float64
+        real = host_real(self.real)
         inverse = np.where(fixed, 0.0, 1.0 / np.asarray(mass, dtype=float))
         inverse_inertia = 2.5 * inverse / np.asarray(radius, dtype=float) ** 2      # I = 2/5 m r^2
         spin = np.zeros((self.n, 3)) if angular_velocity is None else angular_velocity

@@ -27,6 +27,7 @@ class TrackBuffer:
         self.ids = ti.field(ti.i32, max(n_tracked, 1))
         self.samples = ti.Vector.field(len(self.columns), real, (buffer, max(n_tracked, 1)))
         self.count = ti.field(ti.i32, ())
+        self.host_copy = np.zeros((buffer, n_tracked, len(self.columns)))   # `take` copies into it
 
     @ti.func
     def due(self, step):
@@ -78,17 +79,11 @@ class TrackBuffer:
         """Compile the copy that `take` makes (Taichi compiles on first call, some 40 ms), so that
         it falls outside a timed loop; the samples stay in the buffer."""
         if self.n_tracked > 0:
-            self._copy_out(self._host_copy(), 0)
-
-    def _host_copy(self):
-        if getattr(self, "_out", None) is None:
-            self._out = np.zeros((self.buffer, self.n_tracked, len(self.columns)))
-        return self._out
+            self._copy_out(self.host_copy, 0)
 
     def take(self):
         """Samples recorded since the last call, as (n_samples, n_tracked, len(self.columns)) float64."""
         if self.n_tracked == 0:
-            return np.zeros((0, 0, len(self.columns)))
-        out = self._host_copy()
-        count = self._copy_out(out, 1)
-        return out[:count].copy()
+            return self.host_copy[:0].copy()
+        count = self._copy_out(self.host_copy, 1)
+        return self.host_copy[:count].copy()

@@ -7,6 +7,8 @@ m* = m of the sphere, E* from both materials): see `contact_model.ContactModel`.
 import numpy as np
 import taichi as ti
 
+from .runtime import host_real
+
 
 @ti.data_oriented
 class WallSet:
@@ -16,7 +18,7 @@ class WallSet:
         self.point = ti.Vector.field(3, real, size)
         self.normal = ti.Vector.field(3, real, size)
         self.material = ti.field(ti.i32, size)
-        self.host_real = np.float32 if real == ti.f32 else np.float64   # no precision warning on load
+        self.host_real = host_real(real)
         self.load(walls, material_index)
 
     def load(self, walls, material_index):

@@ -13,6 +13,8 @@ import functools
 
 import numpy as np
 
+from ..engine.runtime import host_real
+
 
 class Readout:
     """The engine's state at its present step, read lazily; valid until the engine steps again."""
@@ -42,16 +44,13 @@ class Readout:
 
     @functools.cached_property
     def position(self):
-        return self._view[:, 0:3].astype(self._real)
+        """m, in the run's precision, as the field's own copy (f32 values pass f64 exactly)."""
+        return self._view[:, 0:3].astype(host_real(self.engine.cfg.precision))
 
     @functools.cached_property
     def velocity(self):
-        return self._view[:, 3:6].astype(self._real)
-
-    @property
-    def _real(self):
-        """The run's precision, in which the fields' own copies come (f32 values pass f64 exactly)."""
-        return np.float32 if self.engine.cfg.precision == "f32" else np.float64
+        """m/s, in the run's precision."""
+        return self._view[:, 3:6].astype(host_real(self.engine.cfg.precision))
 
     @functools.cached_property
     def n_contacts(self):

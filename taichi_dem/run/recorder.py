@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.runtime import host_real
 from ..errors import SceneError
 from ..io.checkpoint import resume_hint
 from ..io.output import TRACK_COLUMNS, SeriesFile, remove_stale_temporaries, track_columns, write_summary
@@ -53,7 +54,7 @@ def resolution_warnings(sim):
     coordinates involved, or the answer is silently wrong (f32 at dt = 1e-12 s never moves; a scene
     at x = 1 m in f32 computes its contact forces from rounded overlaps)."""
     precision = sim.scene.simulation.precision
-    real = np.float32 if precision == "f32" else np.float64
+    real = host_real(precision)
     st = sim.engine.state
     position = st.position.to_numpy().astype(real)
     velocity = st.velocity.to_numpy().astype(np.float64)
