@@ -13,6 +13,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,7 @@ def _run(execution, integrator, guards, reference, simulation, impact):
     from builders import lattice_impact
     from taichi_dem import Simulation, scene_from_dict
     from taichi_dem.engine import engine as engine_module
+    from taichi_dem.engine import affinity
     from taichi_dem.errors import GuardTrip
 
     raw = lattice_impact(n=SIDE, speed=5.0, end_time=2.5e-6, offset=(0.0, 0.0),
@@ -57,10 +59,12 @@ def _run(execution, integrator, guards, reference, simulation, impact):
     finally:
         engine_module.team_size = team_size
     _ALIVE.append(sim)           # no engine goes back to the pool: the next run builds its own
+    cpu_before = affinity._cpu_time_ns()
     try:
         status = sim.run()["status"]
     except GuardTrip:
         status = "tripped"
+    cpu_after = affinity._cpu_time_ns()
     engine = sim.engine
     arrays = {name: getattr(engine.state, name).to_numpy() for name in FIELDS}
     arrays.update({f"history.{f.name}": getattr(engine.history.value, f.name).to_numpy() for f in engine.history.fields})
@@ -68,7 +72,17 @@ def _run(execution, integrator, guards, reference, simulation, impact):
     arrays["tracks"] = np.array([row[2:] for row in sim.track_rows], dtype=np.float64)
     report = {"team": engine.team.size, "status": status, "builds": int(engine.neighbours.builds[None]),
               "energy": engine.energy(), "trip": engine.guard.decode()}
-    return arrays, report
+    if execution == "serial":
+        # the pool threads that worked hardest through the run (the main thread compiles and runs
+        # the host loop), against those bound to one core each
+        pool = [t for t in cpu_after if t != threading.get_native_id()]
+        grown = sorted(pool, key=lambda t: cpu_after[t] - cpu_before.get(t, 0), reverse=True)
+        bound = sorted(t for t in cpu_after if len(os.sched_getaffinity(t)) == 1)
+        threads = {"bound_cpus": list(engine.bound_cpus), "allowed": sorted(os.sched_getaffinity(0)),
+                   "busiest": sorted(grown[:engine.team.size]), "bound": bound,
+                   "bound_to": sorted(next(iter(os.sched_getaffinity(t))) for t in bound)}
+        return arrays, report, threads
+    return arrays, report, None
 
 
 def main(out, cases):
@@ -81,7 +95,9 @@ def main(out, cases):
                              "small": team.team_size(2 * team.MIN_PER_MEMBER - 1)}}
     for case in cases:
         for execution, name in (("serial", "serial"), (CASES[case][2], "reference")):
-            arrays, reports[f"{case}.{name}"] = _run(execution, *CASES[case])
+            arrays, reports[f"{case}.{name}"], threads = _run(execution, *CASES[case])
+            if threads is not None:
+                reports["threads"] = threads
             np.savez(Path(out) / f"{case}.{name}.npz", **arrays)
     (Path(out) / "reports.json").write_text(json.dumps(reports))
 
@@ -130,6 +146,19 @@ def test_team_trips_and_drifts_as_one_thread_bitwise(tmp_path):
     out, reports = _team_runs(tmp_path, cases)
     for case in cases:
         _check(case, out, reports)
+
+
+def test_team_threads_bound_to_their_cores(team_runs):
+    """Where the team takes every CPU the process may use (2 threads on 2 CPUs), each member's
+    thread is bound to a core of its own, and the bound threads are the ones that stepped the run
+    (the two busiest); with more CPUs than members nothing is bound."""
+    threads = team_runs[1]["threads"]
+    if len(threads["allowed"]) != 2:
+        assert threads["bound_cpus"] == [] and threads["bound"] == []
+        return
+    assert threads["bound_cpus"] == threads["allowed"]
+    assert threads["bound_to"] == threads["allowed"]
+    assert threads["bound"] == threads["busiest"]
 
 
 def test_members_meet(team_runs):

@@ -27,6 +27,7 @@ from taichi.lang.matrix import MatrixField
 from ..physics.effects import EFFECTS, history_fields
 from .contact_model import ContactModel
 from .contacts import ContactHistory
+from . import affinity
 from .guards import NO_TRIP, Guard
 from .integrate import TRIP_CAPACITY, Integrator
 from .interactions import Interactions
@@ -35,7 +36,7 @@ from . import pool
 from .pair_table import PairTable
 from .periodic import PeriodicBox
 from .state import ENERGY_PARTS, ParticleState
-from .team import BLOCK as TEAM_BLOCK, PAIR_RING, Team, team_size
+from .team import BLOCK as TEAM_BLOCK, PAIR_RING, Team, pool_threads, team_size
 from .tracks import TrackBuffer
 from .walls import WallSet
 
@@ -92,6 +93,8 @@ class Engine:
         self.periodic = cfg.periodic
         self.box = PeriodicBox(cfg.n, cfg.period_origin, cfg.period) if cfg.periodic else None
         self.team = Team(cfg.n, team_size(cfg.n) if cfg.serial else 1)
+        # cores the stepping threads are bound to, one each; () when not bound
+        self.bound_cpus = affinity.bind_threads(self.team.size if cfg.serial else pool_threads(), TEAM_BLOCK)
         slices = self.team                        # pair-once slices: serial mode's team members
         if not cfg.serial:
             slices = Team(cfg.n, cfg.slices, barrier=False) if cfg.slices > 0 else None

@@ -95,16 +95,21 @@ def _members_meet(size):
     return bool(met.to_numpy().all())
 
 
-def team_size(n):
-    """Members for a serial-mode scene of n particles: the process's CPU threads (Taichi's
-    `cpu_max_num_threads`), at most one per MIN_PER_MEMBER particles and per core, and 1 off the
-    CPU or when the members do not run at the same time."""
+def pool_threads():
+    """Threads that take part in a parallel loop: the process's CPU threads (Taichi's
+    `cpu_max_num_threads`), at most one per core; 1 off the CPU."""
     from taichi.lang import impl
 
     cfg = impl.current_cfg()
     if str(cfg.arch).rsplit(".", 1)[-1] not in ("x64", "arm64"):
         return 1
-    size = min(int(cfg.cpu_max_num_threads), os.cpu_count() or 1, max(1, n // MIN_PER_MEMBER))
+    return min(int(cfg.cpu_max_num_threads), os.cpu_count() or 1)
+
+
+def team_size(n):
+    """Members for a serial-mode scene of n particles: the pool's threads, at most one per
+    MIN_PER_MEMBER particles, and 1 when the members do not run at the same time."""
+    size = min(pool_threads(), max(1, n // MIN_PER_MEMBER))
     while size > 1 and not _members_meet(size):
         size -= 1
     return size

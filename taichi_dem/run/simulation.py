@@ -470,6 +470,7 @@ class Simulation:
             "execution": "serial" if self.engine.cfg.serial else "parallel",
             "threads": made["threads"],
             "team": self.engine.team.size,
+            "bound_cpus": list(self.engine.bound_cpus),
             "stopped_early": bool(getattr(self, "stopped_early", False)),
             "max_overlap_ratio": ratio,
             "neighbours": {"skin": self.engine.cfg.skin, "capacity": self.engine.cfg.capacity,
