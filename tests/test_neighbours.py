@@ -118,3 +118,61 @@ def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, 
     np.testing.assert_array_equal(short.engine.state.position.to_numpy(), position)
     np.testing.assert_array_equal(short.engine.state.velocity.to_numpy(), velocity)
     assert s_short["energy"]["dissipated"] == s_long["energy"]["dissipated"] > 0.0
+
+
+def test_wall_lists_equal_brute_force(taichi_runtime):
+    """Each sphere lists exactly the walls whose plane lies within r (1 + tol) + skin of its centre,
+    in wall order (six walls of a box, spheres anywhere inside it)."""
+    from taichi_dem import Simulation
+    from taichi_dem.engine.engine import CONTACT_TOLERANCE
+
+    rng = np.random.default_rng(3)
+    side = 8 * 50e-6
+    walls = [{"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "material": "bronze"},
+             {"point": [0.0, 0.0, side], "normal": [0.0, 0.0, -1.0], "material": "bronze"},
+             {"point": [0.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "material": "bronze"},
+             {"point": [side, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "material": "bronze"},
+             {"point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0], "material": "bronze"},
+             {"point": [0.0, side, 0.0], "normal": [0.0, -1.0, 0.0], "material": "bronze"}]
+    keep = []
+    for _ in range(400):
+        d = rng.uniform(30e-6, 60e-6)
+        x = rng.uniform(d / 2, side - d / 2, 3)
+        if all(np.linalg.norm(x - y) > 0.5 * (d + e) for y, e in keep):
+            keep.append((x, d))
+    sim = Simulation(scene([sphere(x, (0, 0, 0), d) for x, d in keep], walls=walls, end_time=1e-9,
+                           gravity=(0, 0, 0)))
+    nl = sim.engine.neighbours
+    pos = sim.engine.state.position.to_numpy()
+    rad = sim.engine.state.radius.to_numpy()
+    skin = sim.engine.cfg.skin
+    points = np.array([w["point"] for w in walls])
+    normals = np.array([w["normal"] for w in walls])
+    distance = np.einsum("wk,iwk->iw", normals, pos[:, None, :] - points[None, :, :])
+    expected = distance < (rad * (1 + CONTACT_TOLERANCE["f64"]) + skin)[:, None]
+    count = nl.wall_count.to_numpy()
+    listed = nl.near_wall.to_numpy()
+    assert 0 < expected.sum() < expected.size                  # some walls listed, most not
+    for i in range(len(keep)):
+        assert list(listed[i, :count[i]]) == list(np.flatnonzero(expected[i]))
+
+
+def test_wall_listed_before_a_far_sphere_reaches_it(taichi_runtime):
+    """A sphere that starts two diameters from the floor, well beyond the skin, has no wall listed;
+    a rebuild on the way lists it in time: the elastic impact has Hertz's peak overlap, contact
+    time and rebound speed (Johnson 1987)."""
+    from taichi_dem import Simulation
+    from builders import BRONZE, e_star, floor, hertz_contact_time, hertz_max_overlap, sphere_mass
+
+    d, v = 55e-6, 2.0
+    m_star, r_star, es = sphere_mass(d, BRONZE), d / 2, e_star(BRONZE)
+    t_c = hertz_contact_time(m_star, r_star, es, v)
+    gap = 2 * d
+    sim = Simulation(scene([sphere((0, 0, d / 2 + gap), (0, 0, -v), d, name="a")], walls=[floor()],
+                           dt=t_c / 300, end_time=gap / v + 1.5 * t_c, gravity=(0, 0, 0), execution="serial"))
+    sim.engine.rebuild()
+    assert sim.engine.cfg.skin < gap and int(sim.engine.neighbours.wall_count[0]) == 0
+    a = sim.run()["tracked"]["a"]
+    assert a["max_overlap"] == pytest.approx(hertz_max_overlap(m_star, r_star, es, v), rel=1e-2)
+    assert a["contact_duration"] == pytest.approx(t_c, rel=1e-2)
+    assert a["final_velocity"][2] == pytest.approx(v, rel=1e-2)

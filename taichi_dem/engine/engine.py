@@ -99,7 +99,8 @@ class Engine:
         if not cfg.serial:
             slices = Team(cfg.n, cfg.slices, barrier=False) if cfg.slices > 0 else None
         self.neighbours = NeighbourList(cfg.n, cfg.capacity, cfg.skin, cfg.cell_size, cfg.grid_origin,
-                                        cfg.grid_dims, real, with_mirror=slices is not None, box=self.box)
+                                        cfg.grid_dims, real, with_mirror=slices is not None, box=self.box,
+                                        walls=self.walls, contact_tolerance=CONTACT_TOLERANCE[cfg.precision])
         self.has_history = bool(history)
         self.history = ContactHistory(history, cfg.n, cfg.capacity, self.walls.n, real) if history else None
         self.guard = Guard(cfg.n)
@@ -462,12 +463,14 @@ class Engine:
             elif name in self._row_shaped() and value.shape[1] != f.shape[1]:
                 value = self._widened(name, value, tuple(f.shape))
             f.from_numpy(value)
-        if self.neighbours.with_mirror:
-            self._index_pairs()
+        self._rows_loaded()
 
     @ti.kernel
-    def _index_pairs(self):
-        self.neighbours.index_pairs()
+    def _rows_loaded(self):
+        """What a build derives from the rows and positions it leaves (a snapshot keeps neither)."""
+        if ti.static(self.neighbours.with_mirror):
+            self.neighbours.index_pairs()
+        self.neighbours.list_walls(self.state.radius)
 
     def _row_shaped(self):
         names = {"neighbours.partner"}

@@ -1,8 +1,8 @@
 """The one contact loop: for each particle, its contacts in a fixed order (pairs in row order,
 then walls), used by the force evaluation and the energy diagnostics alike.
 
-Contact slot s of particle i is its s-th partner for s < partner_count[i], then wall
-s - partner_count[i]. Each particle gathers its own force (no float atomics), so the sums are
+Contact slot s of particle i is its s-th partner for s < partner_count[i], then the walls listed
+for it at the last build (`NeighbourList.wall`: those it may touch before the next). Each particle gathers its own force (no float atomics), so the sums are
 bit-reproducible on any thread count.
 
 Two ways to evaluate pairs, chosen at compile time:
@@ -40,7 +40,6 @@ class Interactions:
         self.state = state
         self.neighbours = neighbours
         self.walls = walls
-        self.n_walls = walls.n
         self.model = model
         self.history = history                  # ContactHistory, or None when no effect keeps history
         self.has_history = history is not None
@@ -105,7 +104,7 @@ class Interactions:
             mat_b = self.state.material[j]
             shares = ti.max(contacts_i, self.state.n_contacts[j], 1)
         else:
-            w = s - count_i
+            w = self.neighbours.wall(i, s - count_i)
             geom = self.geometry.wall(w, body_i)
             mat_b = self.walls.material[w]
             col = self.neighbours.capacity + w
@@ -192,7 +191,7 @@ class Interactions:
             if ti.static(self.has_contacts):
                 count_i = self.neighbours.partner_count[i]
                 owned_i = self.neighbours.owned_count[i]
-                for s in range(count_i + self.n_walls):
+                for s in range(count_i + self.neighbours.wall_slots(i)):
                     touching = False
                     f = ti.math.vec3(0.0, 0.0, 0.0)
                     f_t = ti.math.vec3(0.0, 0.0, 0.0)
@@ -299,7 +298,7 @@ class Interactions:
             dissipated = 0.0
             if ti.static(self.has_contacts):
                 count_i = self.neighbours.partner_count[i]
-                for s in range(count_i + self.n_walls):
+                for s in range(count_i + self.neighbours.wall_slots(i)):
                     geom, mat_b, col, shares, share, j = self._slot(i, s, count_i, body_i, contacts_i)
                     if self.model.touching(geom):
                         e, e_t, a, d = self.model.energy(geom, mat_i, mat_b, self._history(i, col))

@@ -17,6 +17,12 @@ then the lower ones. For pair-once evaluation, `mirror[i, k]` is where i stands 
 k-th partner and `owned_start[i]` is where i's owned pairs begin in a list of all pairs in owner
 order (a prefix sum of `owned_count`).
 
+Walls are listed per particle too, at each build: wall w is in i's list when i lies within
+r_i (1 + tol) + skin of its plane (tol: the contact model's touching tolerance, a fraction of R*,
+which is R for a wall). A particle moves less than skin/2 between builds and walls do not move,
+so an unlisted wall cannot touch it before the next build. Most particles of a bed are far from
+every wall, and evaluating their walls each step cost 2-3 % of scene (a)'s step (README).
+
 Rows have a fixed capacity. A build that needs more records the length it needed; the engine
 then stops before using the rows, and the run continues on an engine with longer rows (see
 `Engine.grown`), so an overflow never loses a contact. The grid's geometry and the rows' first
@@ -29,7 +35,8 @@ import taichi as ti
 
 @ti.data_oriented
 class NeighbourList:
-    def __init__(self, n, capacity, skin, cell_size, origin, dims, real, with_mirror=False, box=None):
+    def __init__(self, n, capacity, skin, cell_size, origin, dims, real, with_mirror=False, box=None,
+                 walls=None, contact_tolerance=0.0):
         self.n = n
         self.with_mirror = with_mirror
         self.box = box                                # engine.periodic.PeriodicBox, or None (walled)
@@ -59,6 +66,12 @@ class NeighbourList:
         self.needs_rebuild = ti.field(ti.i32, ())
         self.needed_capacity = ti.field(ti.i32, ())    # largest row length asked for at any build
         self.builds = ti.field(ti.i32, ())
+        self.walls = walls                            # engine.walls.WallSet, or None
+        self.n_walls = walls.n if walls is not None else 0
+        self.contact_tolerance = contact_tolerance
+        if self.n_walls:
+            self.wall_count = ti.field(ti.i32, n)
+            self.near_wall = ti.field(ti.i32, (n, self.n_walls))   # the first wall_count[i]: i's walls, in order
 
     @ti.func
     def cell_coords(self, position):
@@ -126,10 +139,44 @@ class NeighbourList:
             self.partner_count[i] = ti.min(count, self.capacity)
             ti.atomic_max(self.needed_capacity[None], count)
             self.position_at_build[i] = x_i
+            self._list_walls(i, x_i, r_i)
         if ti.static(self.with_mirror):
             self.index_pairs()
         self.needs_rebuild[None] = 0
         self.builds[None] += 1
+
+    @ti.func
+    def _list_walls(self, i, x_i, r_i):
+        if ti.static(self.n_walls):
+            count = 0
+            for w in range(self.n_walls):
+                overlap, _ = self.walls.overlap(w, x_i, r_i)
+                if overlap > -(self.contact_tolerance * r_i + self.skin):
+                    self.near_wall[i, count] = w
+                    count += 1
+            self.wall_count[i] = count
+
+    @ti.func
+    def list_walls(self, radius):
+        """The wall lists from the positions at the last build (after rows are loaded)."""
+        for i in range(self.n):
+            self._list_walls(i, self.position_at_build[i], radius[i])
+
+    @ti.func
+    def wall_slots(self, i):
+        """How many walls i's contact loop visits."""
+        count = 0
+        if ti.static(self.n_walls):
+            count = self.wall_count[i]
+        return count
+
+    @ti.func
+    def wall(self, i, k):
+        """i's k-th listed wall (k < wall_slots(i))."""
+        w = 0
+        if ti.static(self.n_walls):
+            w = self.near_wall[i, k]
+        return w
 
     @ti.func
     def index_pairs(self):
