@@ -95,6 +95,25 @@ def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, 
         return new
 
     monkeypatch.setattr(Engine, "grown", spy)
+    # rows cut short are never used for forces: parallel mode's first force pass sees rows as long
+    # as they need (each engine's bound kernel watched on the instance)
+    from taichi_dem.engine import pool
+    acquire = pool.acquire
+    cut_rows_used = []
+
+    def watched(*args, **kwargs):
+        engine = acquire(*args, **kwargs)
+        forces = engine._forces_parallel
+
+        def forces_seen():
+            if int(engine.neighbours.needed_capacity[None]) > engine.cfg.capacity:
+                cut_rows_used.append(engine.cfg.capacity)
+            forces()
+
+        monkeypatch.setattr(engine, "_forces_parallel", forces_seen)    # (undone: pooled engines are reused)
+        return engine
+
+    monkeypatch.setattr(pool, "acquire", watched)
 
     # long rows: the 2 partners the row needs, from the start; that engine is free again when the
     # short run grows its rows to 2, so the grown engine is the same one, reset (one compile less)
@@ -118,6 +137,7 @@ def test_rows_that_overflow_grow_and_change_nothing(start_gap, when, execution, 
     np.testing.assert_array_equal(short.engine.state.position.to_numpy(), position)
     np.testing.assert_array_equal(short.engine.state.velocity.to_numpy(), velocity)
     assert s_short["energy"]["dissipated"] == s_long["energy"]["dissipated"] > 0.0
+    assert cut_rows_used == []
 
 
 def test_wall_lists_equal_brute_force(taichi_runtime):
