@@ -63,8 +63,16 @@ def child(args):
     reps = max(1, min(200, int(2e6 / sim.assembly.n)))
     if not sim.cfg.serial:
         import taichi as ti
-        for name, kernel in (("integrate_before", engine.before_force_parallel), ("neighbour_build", engine.rebuild),
-                             ("forces_and_integrate_after", engine.force_and_after_parallel)):
+
+        @ti.kernel
+        def pair_index():
+            engine.neighbours.index_pairs()
+
+        kernels = [("integrate_before", engine.before_force_parallel), ("neighbour_build", engine.rebuild),
+                   ("forces_and_integrate_after", engine.force_and_after_parallel)]
+        if engine.neighbours.with_mirror:    # the build's lookup of each entry's place in the partner's row
+            kernels.append(("of_it_pair_index", pair_index))
+        for name, kernel in kernels:
             kernel()
             ti.sync()
             t = time.perf_counter()
