@@ -24,6 +24,8 @@ import threading
 
 import taichi as ti
 
+from .team import meet
+
 PROBE_SPINS = 1 << 21    # each member's spin in the probe: a few milliseconds of one core
 
 
@@ -52,10 +54,7 @@ def _probe_kernel(size, block):
         ti.loop_config(block_dim=block)
         for g in range(size * block):
             if g % block == 0:
-                ti.atomic_add(arrived[None], 1)
-                waited = 0
-                while ti.atomic_add(arrived[None], 0) < size and waited < PROBE_SPINS * 64:
-                    waited += 1
+                meet(arrived, size, PROBE_SPINS * 64)
                 x = 0.0
                 for _ in range(PROBE_SPINS):
                     x = x * 0.999999 + 1.0

@@ -74,6 +74,17 @@ class Team:
                 pass
 
 
+@ti.func
+def meet(arrived: ti.template(), size: ti.template(), max_spins: ti.template()):
+    """One task's arrival at a bounded meeting of `size` tasks (`arrived`: a 0-d i32 field at 0
+    before it): waits until all have arrived or max_spins have passed; whether all arrived."""
+    ti.atomic_add(arrived[None], 1)
+    spins = 0
+    while ti.atomic_add(arrived[None], 0) < size and spins < max_spins:
+        spins += 1
+    return ti.atomic_add(arrived[None], 0) >= size
+
+
 @functools.cache
 def _members_meet(size):
     """True when `size` tasks of one launch run at the same time (each waits, boundedly, for all)."""
@@ -81,17 +92,13 @@ def _members_meet(size):
     met = ti.field(ti.i32, size)
 
     @ti.kernel
-    def meet():
+    def hand_shake():
         ti.loop_config(block_dim=BLOCK)
         for g in range(size * BLOCK):
             if g % BLOCK == 0:
-                ti.atomic_add(arrived[None], 1)
-                spins = 0
-                while ti.atomic_add(arrived[None], 0) < size and spins < PROBE_SPINS:
-                    spins += 1
-                met[g // BLOCK] = ti.cast(ti.atomic_add(arrived[None], 0) >= size, ti.i32)
+                met[g // BLOCK] = ti.cast(meet(arrived, size, PROBE_SPINS), ti.i32)
 
-    meet()
+    hand_shake()
     return bool(met.to_numpy().all())
 
 
