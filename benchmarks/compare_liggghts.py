@@ -41,6 +41,7 @@ DT_S = 1e-9                      # both codes' time step, fixed by the scenes an
 QUICK_STEP_FRACTION = 10         # --quick runs 1/10 of the steps
 TARGET_RATIO = {"a": 1.3, "b": 1.0}   # the issue's targets, taichi-dem / LIGGGHTS
 TARGET_COST_RATIO = 1.2          # cost per particle-step at 1e5 within 1.2x of 1e3
+QUIET_SPREAD = 1.15              # fastest / slowest repeat of one configuration on a quiet machine, at most
 
 LOOP_TIME = re.compile(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 INCIDENT = re.compile(r"^INCIDENT z0 (\S+) z (\S+) vz (\S+)", re.MULTILINE)
@@ -234,6 +235,11 @@ def best(results):
     return max(results, key=lambda r: r["particle_steps_per_s"])
 
 
+def spread(rates):
+    """Fastest over slowest of one configuration's repeats (1.0 for a single run)."""
+    return max(rates) / min(rates)
+
+
 def measure_scene(scene, steps, repeats, liggghts, mpirun, tangential):
     """Best of `repeats` runs of each code and rank count, runs interleaved."""
     ranks_run = [r for r in scene.liggghts_ranks if r == 1 or mpirun] if liggghts else []
@@ -253,6 +259,8 @@ def measure_scene(scene, steps, repeats, liggghts, mpirun, tangential):
               "liggghts": {str(r): best(runs) for r, runs in liggghts_runs.items()},
               "liggghts_all": {str(r): [x["particle_steps_per_s"] for x in runs] for r, runs in liggghts_runs.items()},
               "liggghts_version": version, "target_ratio": TARGET_RATIO[scene.key]}
+    result["spread"] = {"taichi_dem": spread(result["taichi_dem_all"]),
+                        **{f"liggghts_{r}": spread(v) for r, v in result["liggghts_all"].items()}}
     if liggghts_runs:
         top = best(list(result["liggghts"].values()))
         result["liggghts_best_ranks"] = top["ranks"]
@@ -291,6 +299,24 @@ def speed_table(results):
         lines.append(f"| {r['label']} | {taichi['particles']:,} | {r['steps']:,} | {threads_label(taichi)} "
                      f"| {rate(taichi['particle_steps_per_s'])} | {ranks[0]} | {ranks[1]} | {ratio} "
                      f"| >= {r['target_ratio']}x |")
+    return lines
+
+
+def spread_lines(results):
+    """Each configuration's slowest and fastest repeat, and a warning where the machine's speed
+    moved more than a quiet machine's between them."""
+    lines = ["", "| scene | runs | slowest | fastest | fastest / slowest |", "|---|---|---|---|---|"]
+    moved = False
+    for r in results.values():
+        configs = [("taichi-dem", r["taichi_dem_all"])] + [(f"LIGGGHTS {k} rank{'s' if k != '1' else ''}", v)
+                                                         for k, v in r["liggghts_all"].items()]
+        for name, rates in configs:
+            moved = moved or spread(rates) > QUIET_SPREAD
+            lines.append(f"| {r['label'][:3]} | {name} | {rate(min(rates))} | {rate(max(rates))} "
+                         f"| {spread(rates):.2f} |")
+    if moved:
+        lines.append(f"\nThe machine's speed moved by more than {QUIET_SPREAD:.2f}x between repeats of one "
+                     "configuration: the ratios above carry that uncertainty (rerun when the machine is quiet).")
     return lines
 
 
@@ -335,8 +361,10 @@ def print_report(report):
     print()
     print("\n".join(speed_table(report["scenes"])))
     if report["quick"]:
-        print("\n--quick: short runs, best of 1, a smoke test; the targets are judged on the full runs "
+        print("\n--quick: short runs (1/10 of the steps), a smoke test; the targets are judged on the full runs "
               "(no --quick, best of 3)")
+    if report["repeats"] > 1:
+        print("\n".join(spread_lines(report["scenes"])))
     if report["cost_ratio_1e5_vs_1e3"] is not None:
         print(f"\ntaichi-dem cost per particle-step at 1e5 / at 1e3: {report['cost_ratio_1e5_vs_1e3']:.2f} "
               f"(target <= {TARGET_COST_RATIO})")
