@@ -24,7 +24,7 @@ import threading
 
 import taichi as ti
 
-from .team import meet
+from .team import meet, tasks_kernel
 
 PROBE_SPINS = 1 << 21    # each member's spin in the probe: a few milliseconds of one core
 
@@ -43,29 +43,27 @@ def _cpu_time_ns():
 
 @functools.cache
 def _probe_kernel(size, block):
-    """A launch of `size` members that meet (each waits, boundedly, for all: one thread could
+    """A launch of `size` tasks that meet (each waits, boundedly, for all: one thread could
     otherwise run them one after the other) and then each run a chain of PROBE_SPINS dependent
-    floating-point steps (a few milliseconds of one core)."""
+    floating-point steps (a few milliseconds of one core); and the meeting's counter."""
     arrived = ti.field(ti.i32, ())
     sink = ti.field(ti.f64, size)
 
-    @ti.kernel
-    def probe():
-        ti.loop_config(block_dim=block)
-        for g in range(size * block):
-            if g % block == 0:
-                meet(arrived, size, PROBE_SPINS * 64)
-                x = 0.0
-                for _ in range(PROBE_SPINS):
-                    x = x * 0.999999 + 1.0
-                sink[g // block] = x
-        arrived[None] = 0
+    @ti.func
+    def probe(k):
+        meet(arrived, size, PROBE_SPINS * 64)
+        x = 0.0
+        for _ in range(PROBE_SPINS):
+            x = x * 0.999999 + 1.0
+        sink[k] = x
 
-    return probe
+    return tasks_kernel(size, block, probe), arrived
 
 
 def _probe(size, block):
-    _probe_kernel(size, block)()
+    kernel, arrived = _probe_kernel(size, block)
+    arrived[None] = 0
+    kernel()
     ti.sync()
 
 

@@ -85,20 +85,31 @@ def meet(arrived: ti.template(), size: ti.template(), max_spins: ti.template()):
     return ti.atomic_add(arrived[None], 0) >= size
 
 
+def tasks_kernel(size, block, task):
+    """A kernel whose launch runs `task(k)` for k = 0..size-1 as `size` pool tasks of `block`
+    iterations each (only the first of each works; see the module's note on 512)."""
+
+    @ti.kernel
+    def launch():
+        ti.loop_config(block_dim=block)
+        for g in range(size * block):
+            if g % block == 0:
+                task(g // block)
+
+    return launch
+
+
 @functools.cache
 def _members_meet(size):
     """True when `size` tasks of one launch run at the same time (each waits, boundedly, for all)."""
     arrived = ti.field(ti.i32, ())
     met = ti.field(ti.i32, size)
 
-    @ti.kernel
-    def hand_shake():
-        ti.loop_config(block_dim=BLOCK)
-        for g in range(size * BLOCK):
-            if g % BLOCK == 0:
-                met[g // BLOCK] = ti.cast(meet(arrived, size, PROBE_SPINS), ti.i32)
+    @ti.func
+    def hand_shake(k):
+        met[k] = ti.cast(meet(arrived, size, PROBE_SPINS), ti.i32)
 
-    hand_shake()
+    tasks_kernel(size, BLOCK, hand_shake)()
     return bool(met.to_numpy().all())
 
 
