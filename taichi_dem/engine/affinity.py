@@ -1,8 +1,8 @@
 """The threads that step a scene on the CPU bound to cores, one each, as `mpirun` binds its ranks.
 
 A serial-mode team's members wait for each other at spin barriers several times a step, so a
-member that the operating system moves to another core, or starts on a core that has gone idle,
-holds up the whole team; parallel mode's loops wait for their slowest thread too. LIGGGHTS' ranks
+member that the operating system moves between cores, or wakes on a core that another member is
+using, holds up the whole team; parallel mode's loops wait for their slowest thread too. LIGGGHTS' ranks
 are bound by Open MPI's default. Measured effects: README, "Against LIGGGHTS".
 
 Taichi does not say which of its pool's threads run a launch's tasks, so a probe launch finds
