@@ -196,3 +196,26 @@ def test_wall_listed_before_a_far_sphere_reaches_it(taichi_runtime):
     assert a["max_overlap"] == pytest.approx(hertz_max_overlap(m_star, r_star, es, v), rel=1e-2)
     assert a["contact_duration"] == pytest.approx(t_c, rel=1e-2)
     assert a["final_velocity"][2] == pytest.approx(v, rel=1e-2)
+
+
+def test_a_moved_wall_is_listed_at_once(taichi_runtime):
+    """A plate parked far above a sphere and moved down onto it between steps (as a bed's press
+    plate is) pushes at the next force evaluation with Hertz's force for its overlap, before any
+    rebuild (Johnson 1987: F = 4/3 E* sqrt(R delta) delta, R* = R for a wall)."""
+    from taichi_dem import Simulation
+    from builders import BRONZE, e_star
+
+    d, overlap = 55e-6, 2e-8
+    plate = {"point": [0.0, 0.0, 20 * d], "normal": [0.0, 0.0, -1.0], "material": "bronze"}
+    sim = Simulation(scene([sphere((0, 0, 0), (0, 0, 0), d)], walls=[plate], end_time=1e-8,
+                           gravity=(0, 0, 0), execution="serial"))
+    engine = sim.engine
+    builds = int(engine.neighbours.builds[None])
+    assert int(engine.neighbours.wall_count[0]) == 0
+    engine.move_wall(0, (0.0, 0.0, d / 2 - overlap))
+    engine.evaluate_forces()
+    assert int(engine.neighbours.builds[None]) == builds            # no rebuild in between
+    force = engine.state.force.to_numpy()[0]
+    expected = 4.0 / 3.0 * e_star(BRONZE) * np.sqrt(d / 2 * overlap) * overlap
+    assert force[2] == pytest.approx(-expected, rel=1e-9)
+    assert force[0] == force[1] == 0.0

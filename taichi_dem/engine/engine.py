@@ -323,6 +323,17 @@ class Engine:
         self.interactions.evaluate_forces(self.dt[None], self.step[None])
         self.integrator.publish_contacts(0, self.n)
 
+    def move_wall(self, w, point):
+        """Move wall w (a plane through `point`, m) between steps. The spheres' wall lists assume
+        walls that do not move, so they are made again for the new place (from the positions at
+        the last build, which every sphere is within skin/2 of)."""
+        self.walls.point[w] = tuple(float(v) for v in point)
+        self._list_walls()
+
+    @ti.kernel
+    def _list_walls(self):
+        self.neighbours.list_walls(self.state.radius)
+
     def evaluate_forces(self):
         """Forces on the present rows at the current step (after a change of state from the host)."""
         if self.cfg.serial:

@@ -19,8 +19,9 @@ order (a prefix sum of `owned_count`).
 
 Walls are listed per particle too, at each build: wall w is in i's list when i lies within
 r_i (1 + tol) + skin of its plane (tol: the contact model's touching tolerance, a fraction of R*,
-which is R for a wall). A particle moves less than skin/2 between builds and walls do not move,
-so an unlisted wall cannot touch it before the next build. Most particles of a bed are far from
+which is R for a wall). A particle moves less than skin/2 between builds and walls do not move
+while stepping, so an unlisted wall cannot touch it before the next build; a wall moved between
+steps (the press plate of a bed's preparation) gets its lists made again (`Engine.move_wall`). Most particles of a bed are far from
 every wall, and evaluating their walls each step cost 2-3 % of scene (a)'s step (README).
 
 Rows have a fixed capacity. A build that needs more records the length it needed; the engine

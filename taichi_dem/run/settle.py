@@ -633,7 +633,7 @@ class _Preparation:
         return float(np.sum(force)) / area
 
     def _set_plate(self, z):
-        self.sim.engine.walls.point[self.plate] = (0.0, 0.0, float(z))
+        self.sim.engine.move_wall(self.plate, (0.0, 0.0, float(z)))
 
     def _porosities(self):
         p, r = self._bed_now()
