@@ -219,3 +219,24 @@ def test_a_moved_wall_is_listed_at_once(taichi_runtime):
     expected = 4.0 / 3.0 * e_star(BRONZE) * np.sqrt(d / 2 * overlap) * overlap
     assert force[2] == pytest.approx(-expected, rel=1e-9)
     assert force[0] == force[1] == 0.0
+
+
+def test_a_wall_left_in_one_step_books_its_contact_end(taichi_runtime):
+    """With a skin far shorter than a step's travel, a sphere rebounding from the floor leaves the
+    floor's reach in one step; the floor stays listed until one evaluation apart from it has booked
+    the plastic work and cleared the contact's history, so the energy books close (the run's
+    energy guard) and no history is left."""
+    from taichi_dem import Simulation
+    from builders import floor
+
+    d = 55e-6
+    sim = Simulation(scene([sphere((0, 0, d / 2 + 1e-8), (0, 0, -2.0), d, name="a")], walls=[floor()],
+                           effects=("hertz", "plasticity"), end_time=3e-6, gravity=(0, 0, 0), skin=1e-10,
+                           execution="serial"))
+    s = sim.run()
+    assert s["status"] == "ok" and s["energy"]["dissipated"] > 0.0
+    assert abs(s["energy"]["drift"]) < 1e-4            # (unbooked, the plastic work is 95 % of the energy)
+    assert s["tracked"]["a"]["final_velocity"][2] > 0.0
+    history = sim.engine.history
+    wall_column = history.value.overlap_max.to_numpy()[0, sim.engine.cfg.capacity]
+    assert wall_column == 0.0

@@ -53,6 +53,18 @@ class ContactHistory:
         return self.capacity + w
 
     @ti.func
+    def holds(self, i, col):
+        """Whether slot col of i's row keeps a history (a contact whose end has not been seen)."""
+        h = self.value[i, col]
+        held = False
+        for f in ti.static(self.fields):
+            if ti.static(f.vector):
+                held = held or h[f.name].norm_sqr() != 0.0
+            else:
+                held = held or h[f.name] != 0.0
+        return held
+
+    @ti.func
     def save(self, neighbours):
         for i in range(self.n):
             self.previous_count[i] = neighbours.partner_count[i]

@@ -103,6 +103,8 @@ class Engine:
                                         walls=self.walls, contact_tolerance=CONTACT_TOLERANCE[cfg.precision])
         self.has_history = bool(history)
         self.history = ContactHistory(history, cfg.n, cfg.capacity, self.walls.n, real) if history else None
+        if self.history is not None:
+            self.neighbours.keep_walls_with(self.history)
         self.guard = Guard(cfg.n)
         self.gravity = ti.Vector.field(3, real, ())   # m/s^2, a runtime value: changing it never recompiles
         self.integrator = Integrator(cfg.integrator, self.state, self.neighbours, self.guard,

@@ -70,6 +70,8 @@ class NeighbourList:
         self.walls = walls                            # engine.walls.WallSet, or None
         self.n_walls = walls.n if walls is not None else 0
         self.contact_tolerance = contact_tolerance
+        self.wall_history = None                      # engine.contacts.ContactHistory (`keep_walls_with`)
+        self.keeps_held_walls = False
         if self.n_walls:
             self.wall_count = ti.field(ti.i32, n)
             self.near_wall = ti.field(ti.i32, (n, self.n_walls))   # the first wall_count[i]: i's walls, in order
@@ -146,13 +148,23 @@ class NeighbourList:
         self.needs_rebuild[None] = 0
         self.builds[None] += 1
 
+    def keep_walls_with(self, history):
+        """Keep a wall listed while i's history of it holds anything: a sphere that leaves a wall
+        and its reach in one step (a skin shorter than a step's travel) is then evaluated once more
+        apart from it, which books the contact's end and clears its history."""
+        self.wall_history = history
+        self.keeps_held_walls = True
+
     @ti.func
     def _list_walls(self, i, x_i, r_i):
         if ti.static(self.n_walls):
             count = 0
             for w in range(self.n_walls):
                 overlap, _ = self.walls.overlap(w, x_i, r_i)
-                if overlap > -(self.contact_tolerance * r_i + self.skin):
+                listed = overlap > -(self.contact_tolerance * r_i + self.skin)
+                if ti.static(self.keeps_held_walls):
+                    listed = listed or self.wall_history.holds(i, self.wall_history.wall_slot(w))
+                if listed:
                     self.near_wall[i, count] = w
                     count += 1
             self.wall_count[i] = count
