@@ -17,9 +17,11 @@ def calls(monkeypatch):
     """A machine of 2 CPUs whose members are threads 101 and 102; records each binding."""
     made = []
     monkeypatch.delenv("TAICHI_DEM_BIND", raising=False)
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
-    monkeypatch.setattr(os, "sched_setaffinity", lambda tid, cpus: made.append((tid, set(cpus))))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(os, "sched_setaffinity", lambda tid, cpus: made.append((tid, set(cpus))), raising=False)
+    monkeypatch.setattr(os.path, "isdir", lambda path: True)
     monkeypatch.setattr(affinity, "members", lambda size, block: [101, 102][:size])
+    monkeypatch.setattr(affinity, "pool_threads", lambda: 2)
     return made
 
 
@@ -28,7 +30,8 @@ def test_binds_one_member_per_core(calls):
     assert calls == [(101, {0}), (102, {1})]
 
 
-@pytest.mark.parametrize("why", ["one member", "opted out", "fewer members than CPUs", "members unknown"])
+@pytest.mark.parametrize("why", ["one member", "opted out", "fewer members than CPUs", "members unknown",
+                                 "more pool threads than CPUs"])
 def test_binds_nothing(calls, monkeypatch, why):
     size = 2
     if why == "one member":
@@ -37,8 +40,10 @@ def test_binds_nothing(calls, monkeypatch, why):
         monkeypatch.setenv("TAICHI_DEM_BIND", "0")
     elif why == "fewer members than CPUs":          # e.g. one of a sweep's runs sharing the machine
         monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3})
-    else:
+    elif why == "members unknown":
         monkeypatch.setattr(affinity, "members", lambda size, block: None)
+    else:                                           # a cpuset smaller than the machine: Taichi's pool is larger
+        monkeypatch.setattr(affinity, "pool_threads", lambda: 4)
     assert bind(size, 512) == ()
     assert calls == []
 
@@ -54,6 +59,7 @@ def test_refused_binding_leaves_every_thread_free(calls, monkeypatch):
     assert calls == [(101, {0}), (101, {0, 1}), (102, {0, 1})]    # 101 bound, then both set free
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="reads Linux's per-thread CPU times")
 def test_members_unknown_when_no_thread_ran_the_probe():
     """A probe that runs nothing singles out no thread (this process's real threads are read,
     not changed)."""

@@ -59,12 +59,13 @@ def _run(execution, integrator, guards, reference, simulation, impact):
     finally:
         engine_module.team_size = team_size
     _ALIVE.append(sim)           # no engine goes back to the pool: the next run builds its own
-    cpu_before = affinity._cpu_time_ns()
+    linux = os.path.isdir("/proc/self/task") and hasattr(os, "sched_getaffinity")
+    cpu_before = affinity._cpu_time_ns() if linux else {}
     try:
         status = sim.run()["status"]
     except GuardTrip:
         status = "tripped"
-    cpu_after = affinity._cpu_time_ns()
+    cpu_after = affinity._cpu_time_ns() if linux else {}
     engine = sim.engine
     arrays = {name: getattr(engine.state, name).to_numpy() for name in FIELDS}
     arrays.update({f"history.{f.name}": getattr(engine.history.value, f.name).to_numpy() for f in engine.history.fields})
@@ -72,7 +73,7 @@ def _run(execution, integrator, guards, reference, simulation, impact):
     arrays["tracks"] = np.array([row[2:] for row in sim.track_rows], dtype=np.float64)
     report = {"team": engine.team.size, "status": status, "builds": int(engine.neighbours.builds[None]),
               "energy": engine.energy(), "trip": engine.guard.decode()}
-    if execution == "serial":
+    if execution == "serial" and linux:
         # the pool threads that worked hardest through the run (the main thread compiles and runs
         # the host loop), against those bound to one core each
         pool = [t for t in cpu_after if t != threading.get_native_id()]
@@ -152,7 +153,9 @@ def test_team_threads_bound_to_their_cores(team_runs):
     """Where the team takes every CPU the process may use (2 threads on 2 CPUs), each member's
     thread is bound to a core of its own, and the bound threads are the ones that stepped the run
     (the two busiest); with more CPUs than members nothing is bound."""
-    threads = team_runs[1]["threads"]
+    threads = team_runs[1].get("threads")
+    if threads is None:
+        pytest.skip("binding is Linux's (per-thread affinity and CPU times)")
     if len(threads["allowed"]) != 2:
         assert threads["bound_cpus"] == [] and threads["bound"] == []
         return

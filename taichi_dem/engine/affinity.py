@@ -10,8 +10,9 @@ them: its tasks meet, then each runs a chain of a few milliseconds, and the thre
 grew by far the most are the ones (Linux: /proc/self/task/<tid>/schedstat). Binding is done only
 where it is safe:
 - on Linux, where a thread's affinity can be set;
-- when the threads take every CPU this process may run on (`os.sched_getaffinity`), so that
-  processes sharing a machine with fewer threads each (a sweep's runs) are never bound;
+- when the threads take every CPU this process may run on (`os.sched_getaffinity`), and the pool
+  has no other thread that takes part, so that processes sharing a machine with fewer threads
+  each (a sweep's runs) are never bound;
 - when the probe singles out one thread per task;
 - unless TAICHI_DEM_BIND=0.
 Otherwise nothing is bound. The results are the same bits either way; `summary.bound_cpus` lists
@@ -24,7 +25,7 @@ import threading
 
 import taichi as ti
 
-from .team import meet, tasks_kernel
+from .team import meet, pool_threads, tasks_kernel
 
 PROBE_SPINS = 1 << 21    # each member's spin in the probe: a few milliseconds of one core
 
@@ -96,7 +97,7 @@ def bind_threads(size, block):
     if not (hasattr(os, "sched_setaffinity") and os.path.isdir("/proc/self/task")):
         return ()
     cpus = sorted(os.sched_getaffinity(0))
-    if size != len(cpus):
+    if size != len(cpus) or pool_threads() != len(cpus):   # every pool thread steps: none left free
         return ()
     threads = members(size, block)
     if threads is None:

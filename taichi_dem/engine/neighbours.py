@@ -22,7 +22,7 @@ r_i (1 + tol) + skin of its plane (tol: the contact model's touching tolerance, 
 which is R for a wall). A particle moves less than skin/2 between builds and walls do not move
 while stepping, so an unlisted wall cannot touch it before the next build; a wall moved between
 steps (the press plate of a bed's preparation) gets its lists made again (`Engine.move_wall`). Most particles of a bed are far from
-every wall, and evaluating their walls each step cost 2-3 % of scene (a)'s step (README).
+every wall: listing walls made scene (a) step 1.08-1.09 times as fast (README).
 
 Rows have a fixed capacity. A build that needs more records the length it needed; the engine
 then stops before using the rows, and the run continues on an engine with longer rows (see

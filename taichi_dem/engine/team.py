@@ -113,15 +113,22 @@ def _members_meet(size):
     return bool(met.to_numpy().all())
 
 
+def usable_cpus():
+    """CPUs this process may run on (its affinity mask where the system has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def pool_threads():
     """Threads that take part in a parallel loop: the process's CPU threads (Taichi's
-    `cpu_max_num_threads`), at most one per core; 1 off the CPU."""
+    `cpu_max_num_threads`), at most one per usable CPU; 1 off the CPU."""
     from taichi.lang import impl
 
     cfg = impl.current_cfg()
     if str(cfg.arch).rsplit(".", 1)[-1] not in ("x64", "arm64"):
         return 1
-    return min(int(cfg.cpu_max_num_threads), os.cpu_count() or 1)
+    return min(int(cfg.cpu_max_num_threads), usable_cpus())
 
 
 def team_size(n):
