@@ -240,3 +240,25 @@ def test_a_wall_left_in_one_step_books_its_contact_end(taichi_runtime):
     history = sim.engine.history
     wall_column = history.value.overlap_max.to_numpy()[0, sim.engine.cfg.capacity]
     assert wall_column == 0.0
+
+
+def test_restored_rows_list_their_walls_again(taichi_runtime):
+    """A snapshot keeps the rows but not the wall lists: an engine restored from one lists the
+    walls again, the same as the engine it came from (a sphere resting on the floor, another far
+    above it)."""
+    from taichi_dem import Simulation
+    from builders import floor
+
+    d = 55e-6
+    parts = [sphere((0, 0, d / 2 - 1e-9), (0, 0, 0), d), sphere((0, 0, 10 * d), (0, 0, 0), d)]
+    first = Simulation(scene(parts, walls=[floor()], end_time=1e-8, gravity=(0, 0, 0), execution="serial"))
+    first.run()
+    listed = first.engine.neighbours.wall_count.to_numpy()
+    assert list(listed) == [1, 0]
+    snapshot = first.engine.snapshot()
+    second = Simulation(scene(parts, walls=[floor()], end_time=1e-8, gravity=(0, 0, 0), execution="serial"))
+    second.engine.neighbours.wall_count.fill(0)                      # as a fresh engine's zeroed fields
+    second.engine.restore(snapshot)
+    np.testing.assert_array_equal(second.engine.neighbours.wall_count.to_numpy(), listed)
+    second.engine.evaluate_forces()
+    np.testing.assert_array_equal(second.engine.state.force.to_numpy(), first.engine.state.force.to_numpy())
