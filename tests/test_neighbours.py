@@ -262,3 +262,21 @@ def test_restored_rows_list_their_walls_again(taichi_runtime):
     np.testing.assert_array_equal(second.engine.neighbours.wall_count.to_numpy(), listed)
     second.engine.evaluate_forces()
     np.testing.assert_array_equal(second.engine.state.force.to_numpy(), first.engine.state.force.to_numpy())
+
+
+def test_grown_rows_keep_a_moved_wall_where_it_is(taichi_runtime):
+    """An engine grown for longer rows takes the walls where they are, not where the scene put
+    them: a plate moved onto a sphere still pushes it with the same force."""
+    from taichi_dem import Simulation
+
+    d = 55e-6
+    plate = {"point": [0.0, 0.0, 20 * d], "normal": [0.0, 0.0, -1.0], "material": "bronze"}
+    sim = Simulation(scene([sphere((0, 0, 0), (0, 0, 0), d)], walls=[plate], end_time=1e-8,
+                           gravity=(0, 0, 0), execution="serial"))
+    engine = sim.engine
+    engine.move_wall(0, (0.0, 0.0, d / 2 - 2e-8))
+    engine.evaluate_forces()
+    grown = engine.grown()
+    assert grown.walls.point.to_numpy()[0, 2] == pytest.approx(d / 2 - 2e-8, rel=1e-15)
+    grown.evaluate_forces()
+    np.testing.assert_array_equal(grown.state.force.to_numpy(), engine.state.force.to_numpy())

@@ -443,6 +443,9 @@ class Engine:
             for f in self.history.fields:
                 value = arrays[f"history.{f.name}"]
                 value[:, :self.cfg.capacity] = getattr(self.history.previous, f.name).to_numpy()
+        # walls where they are now, not where the scene put them (a press plate moves)
+        new.walls.point.from_numpy(self.walls.point.to_numpy())
+        new.walls.normal.from_numpy(self.walls.normal.to_numpy())
         new.restore(arrays)
         new.tracks.ids.from_numpy(self.tracks.ids.to_numpy())
         new.neighbours.needs_rebuild[None] = 1
