@@ -98,13 +98,12 @@ class Engine:
         slices = self.team                        # pair-once slices: serial mode's team members
         if not cfg.serial:
             slices = Team(cfg.n, cfg.slices, barrier=False) if cfg.slices > 0 else None
-        self.neighbours = NeighbourList(cfg.n, cfg.capacity, cfg.skin, cfg.cell_size, cfg.grid_origin,
-                                        cfg.grid_dims, real, with_mirror=slices is not None, box=self.box,
-                                        walls=self.walls, contact_tolerance=CONTACT_TOLERANCE[cfg.precision])
         self.has_history = bool(history)
         self.history = ContactHistory(history, cfg.n, cfg.capacity, self.walls.n, real) if history else None
-        if self.history is not None:
-            self.neighbours.keep_walls_with(self.history)
+        self.neighbours = NeighbourList(cfg.n, cfg.capacity, cfg.skin, cfg.cell_size, cfg.grid_origin,
+                                        cfg.grid_dims, real, with_mirror=slices is not None, box=self.box,
+                                        walls=self.walls, contact_tolerance=CONTACT_TOLERANCE[cfg.precision],
+                                        wall_history=self.history)
         self.guard = Guard(cfg.n)
         self.gravity = ti.Vector.field(3, real, ())   # m/s^2, a runtime value: changing it never recompiles
         self.integrator = Integrator(cfg.integrator, self.state, self.neighbours, self.guard,

@@ -21,8 +21,9 @@ Walls are listed per particle too, at each build: wall w is in i's list when i l
 r_i (1 + tol) + skin of its plane (tol: the contact model's touching tolerance, a fraction of R*,
 which is R for a wall). A particle moves less than skin/2 between builds and walls do not move
 while stepping, so an unlisted wall cannot touch it before the next build; a wall moved between
-steps (the press plate of a bed's preparation) gets its lists made again (`Engine.move_wall`). Most particles of a bed are far from
-every wall: listing walls made scene (a) step 1.08-1.09 times as fast (README).
+steps (the press plate of a bed's preparation) gets its lists made again (`Engine.move_wall`).
+Most particles of a bed are far from every wall: listing walls made scene (a) step 1.08-1.09
+times as fast (README).
 
 Rows have a fixed capacity. A build that needs more records the length it needed; the engine
 then stops before using the rows, and the run continues on an engine with longer rows (see
@@ -37,7 +38,7 @@ import taichi as ti
 @ti.data_oriented
 class NeighbourList:
     def __init__(self, n, capacity, skin, cell_size, origin, dims, real, with_mirror=False, box=None,
-                 walls=None, contact_tolerance=0.0):
+                 walls=None, contact_tolerance=0.0, wall_history=None):
         self.n = n
         self.with_mirror = with_mirror
         self.box = box                                # engine.periodic.PeriodicBox, or None (walled)
@@ -70,8 +71,12 @@ class NeighbourList:
         self.walls = walls                            # engine.walls.WallSet, or None
         self.n_walls = walls.n if walls is not None else 0
         self.contact_tolerance = contact_tolerance
-        self.wall_history = None                      # engine.contacts.ContactHistory (`keep_walls_with`)
-        self.keeps_held_walls = False
+        # engine.contacts.ContactHistory, or None: a wall stays listed while i's history of it holds
+        # anything, so that a sphere that leaves a wall and its reach in one step (a skin shorter
+        # than a step's travel) is evaluated once more apart from it, which books the contact's
+        # end and clears the history
+        self.wall_history = wall_history
+        self.keeps_held_walls = wall_history is not None
         if self.n_walls:
             self.wall_count = ti.field(ti.i32, n)
             self.near_wall = ti.field(ti.i32, (n, self.n_walls))   # the first wall_count[i]: i's walls, in order
@@ -147,13 +152,6 @@ class NeighbourList:
             self.index_pairs()
         self.needs_rebuild[None] = 0
         self.builds[None] += 1
-
-    def keep_walls_with(self, history):
-        """Keep a wall listed while i's history of it holds anything: a sphere that leaves a wall
-        and its reach in one step (a skin shorter than a step's travel) is then evaluated once more
-        apart from it, which books the contact's end and clears its history."""
-        self.wall_history = history
-        self.keeps_held_walls = True
 
     @ti.func
     def _list_walls(self, i, x_i, r_i):
