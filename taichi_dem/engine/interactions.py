@@ -2,8 +2,8 @@
 then walls), used by the force evaluation and the energy diagnostics alike.
 
 Contact slot s of particle i is its s-th partner for s < partner_count[i], then the walls listed
-for it at the last build (`NeighbourList.wall`: those it may touch before the next). Each particle gathers its own force (no float atomics), so the sums are
-bit-reproducible on any thread count.
+for it at the last build (`NeighbourList.wall`: those it may touch before the next). Each particle
+gathers its own force (no float atomics), so the sums are bit-reproducible on any thread count.
 
 Two ways to evaluate pairs, chosen at compile time:
 - pair-once (on the CPU): particles are taken in slices, each slice in id order by one task. A
